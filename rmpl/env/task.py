@@ -45,6 +45,7 @@ from rmpl.env.scene import SHAPES, Arena, GoalMarker, Obstacle, PandaArm
 
 MAX_OBSTACLES = 3
 OBSTACLE_FEATURES = 10  # active, pos(3), half extents(3), shape one-hot(3)
+MOTIONS = ("none", "linear", "random_walk")
 
 
 @dataclass(frozen=True)
@@ -131,16 +132,36 @@ def validate(cfg: TaskConfig) -> None:
             f"env.workspace_low/high put goals outside the Panda's reach (corner {reach:.2f} m from the "
             "shoulder; allowed: within 0.85 m of (0, 0, 0.333) and z >= 0.05)"
         )
-    if cfg.obstacle_motion not in ("none", "linear", "random_walk"):
+    if cfg.obstacle_motion not in MOTIONS:
         raise ConfigError(
-            f"env.obstacle_motion={cfg.obstacle_motion!r}; allowed: none, linear, random_walk"
+            f"env.obstacle_motion={cfg.obstacle_motion!r}; allowed: {', '.join(MOTIONS)}"
         )
+    sp = cfg.obstacle_speed
+    ok = (
+        isinstance(sp, list | tuple)
+        and len(sp) == 2
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in sp)
+    )
+    if not ok or not (0.0 <= sp[0] <= sp[1]) or not np.all(np.isfinite(sp)):
+        raise ConfigError(
+            f"env.obstacle_speed={_show(sp)} must be [lo, hi] m/s with 0 <= lo <= hi, e.g. [0.02, 0.08]"
+        )
+    if cfg.obstacle_motion != "none" and sp[1] <= 0.0:
+        raise ConfigError(
+            f"env.obstacle_motion={cfg.obstacle_motion} with env.obstacle_speed={_show(sp)} moves "
+            "nothing; allowed: a speed range with hi > 0 (m/s), e.g. env.obstacle_speed=[0.02,0.08]"
+        )
+
+
+def _show(v) -> str:
+    return str(list(v)) if isinstance(v, list | tuple) else repr(v)
 
 
 class ReachAvoid(composer.Task):
     """Goal reaching among true obstacles with a Panda, acceleration-commanded."""
 
     A_BRAKE = 15.0  # rad/s^2: the reference decelerates to rest at a joint limit
+    RANDOM_WALK_TURN = 1.0  # rad/sqrt(s): heading diffusion of obstacle_motion=random_walk
 
     def __init__(self, cfg: TaskConfig):
         validate(cfg)
@@ -268,10 +289,13 @@ class ReachAvoid(composer.Task):
         self._qdd = np.zeros(7)
         self._ref_end = None
         self.terms = {"r_collide": 0.0, "r_goal": 0.0, "r_dist": 0.0}
-        speed = cfg.obstacle_speed
+        # Obstacle velocities: a uniform direction and a speed from obstacle_speed, per slot. Drawn
+        # for every motion (also "none") so the scene stream of static runs stays what it was.
         for i in range(MAX_OBSTACLES):
             v = random_state.normal(size=3)
-            self._obstacle_vel[i] = v / np.linalg.norm(v) * random_state.uniform(*speed)
+            self._obstacle_vel[i] = (
+                v / np.linalg.norm(v) * random_state.uniform(*cfg.obstacle_speed)
+            )
 
     def _sample_goal(self, start, rs):
         lo, hi = np.asarray(self.cfg.workspace_low), np.asarray(self.cfg.workspace_high)
@@ -485,23 +509,33 @@ class ReachAvoid(composer.Task):
             self.collision_point = np.array(c.pos)
 
     def _move_obstacles(self, physics, rs):
+        """Advance every active obstacle by ``v dt`` (``obstacle_motion`` linear | random_walk).
+
+        The speed ``|v|`` is fixed per episode. ``random_walk`` turns the direction by a random
+        rotation of std ``RANDOM_WALK_TURN * sqrt(dt)`` rad per step (a random walk of the heading
+        on the sphere). The centre stays in the workspace box (``workspace_low/high``, and the
+        obstacle above the floor): a velocity component that would leave it is reversed
+        (a bounce), so every step moves by exactly ``|v| dt``. The body moves in MuJoCo (the next
+        physics step collides with it, the camera sees it) and in the privileged ``obstacles``.
+        """
         dt = self.cfg.control_dt
-        for i, (ob, pos, _he) in enumerate(self._active):
+        lo0, hi0 = np.asarray(self.cfg.workspace_low), np.asarray(self.cfg.workspace_high)
+        for i, (ob, pos, he) in enumerate(self._active):
+            v = self._obstacle_vel[i]
+            speed = float(np.linalg.norm(v))
+            if speed == 0.0:
+                continue
             if self.cfg.obstacle_motion == "random_walk":
-                v = self._obstacle_vel[i] + rs.normal(scale=0.5, size=3) * dt * np.linalg.norm(
-                    self._obstacle_vel[i] + 1e-9
-                )
-                self._obstacle_vel[i] = (
-                    v / max(np.linalg.norm(v), 1e-9) * np.linalg.norm(self._obstacle_vel[i])
-                )
-            new = pos + self._obstacle_vel[i] * dt
-            lo, hi = (
-                np.asarray(self.cfg.workspace_low) - 0.1,
-                np.asarray(self.cfg.workspace_high) + 0.1,
-            )
-            bounce = (new < lo) | (new > hi)
-            self._obstacle_vel[i][bounce] *= -1
-            new = np.clip(new, lo, hi)
+                v = v + rs.normal(scale=self.RANDOM_WALK_TURN * np.sqrt(dt) * speed, size=3)
+                v *= speed / max(float(np.linalg.norm(v)), 1e-12)
+            lo, hi = lo0.copy(), hi0
+            lo[2] = max(lo[2], he[2])  # never below the floor
+            new = pos + v * dt
+            out = ((new < lo) & (v < 0)) | ((new > hi) & (v > 0))
+            if out.any():
+                v[out] *= -1.0
+                new = pos + v * dt
+            self._obstacle_vel[i] = v
             pos[:] = new
             physics.bind(ob.body).pos = new
 

@@ -41,6 +41,8 @@ def make_rmpflow(
     baseline_gain: float | None = 4.0,
     baseline_damping: float | None = 4.0,
     baseline_metric: float = 1.0,
+    baseline_near_boost: float = 0.0,
+    baseline_near_length: float = 0.1,
     action_scale: float = 3.0,
     reactive_metric: float = 1.0,
     reactive_damping: float = 0.5,
@@ -74,7 +76,12 @@ def make_rmpflow(
         collision=leaf,
         baseline=baseline,
         attractor=GoalAttractor(
-            kind=baseline_kind, gain=baseline_gain, damping=baseline_damping, scale=baseline_metric
+            kind=baseline_kind,
+            gain=baseline_gain,
+            damping=baseline_damping,
+            scale=baseline_metric,
+            near_boost=baseline_near_boost,
+            near_length=baseline_near_length,
         ),
         reactive=ReactiveRMP(
             action_scale=action_scale, damping=reactive_damping, scale=reactive_metric

@@ -159,6 +159,20 @@ def test_paper_attractor_is_the_papers_gds():
         GoalAttractor(kind="magnet")
 
 
+def test_near_goal_boost_scales_the_paper_metric_and_vanishes_far_away():
+    att = GoalAttractor(near_boost=10.0, near_length=0.1)
+    g = np.array([0.5, 0.0, 0.5])
+    for d, w in ((0.0, 11.0), (0.1, 1 + 10 * np.exp(-0.5)), (2.0, 1.0)):
+        a, M = att(g + np.array([d, 0.0, 0.0]), np.zeros(3), g)
+        np.testing.assert_allclose(M, w * np.eye(3), atol=1e-12)
+        np.testing.assert_allclose(a, [-4.0 * d, 0, 0])  # the acceleration is the paper's
+    xs = torch.tensor([[0.5, 0.0, 0.5], [0.7, 0.1, 0.5]], dtype=torch.float64)
+    _, Mb = att(xs, torch.zeros(2, 3, dtype=torch.float64), torch.from_numpy(g))
+    assert Mb.shape == (2, 3, 3) and Mb[0, 0, 0] == 11.0
+    with pytest.raises(ValueError, match="near_boost"):
+        GoalAttractor(near_boost=-1.0)
+
+
 def test_soft_attractor_saturates_and_is_finite_at_the_goal():
     att = GoalAttractor(kind="soft")
     g = torch.tensor([0.5, 0.0, 0.5], dtype=torch.float64)
@@ -206,9 +220,12 @@ def _tree_states(n, seed=0):
     return q, qd, goal, a
 
 
-@pytest.mark.parametrize("kind", ["paper", "soft"])
+@pytest.mark.parametrize("kind", ["paper", "soft", "paper_boost"])
 def test_rmpflow_equals_weighted_least_squares_over_its_leaves(kind):
-    rmp = RMPflow(attractor=GoalAttractor(kind=kind, scale=2.0), reactive=ReactiveRMP(scale=0.7))
+    boost = 10.0 if kind == "paper_boost" else 0.0
+    kind = kind.removesuffix("_boost")
+    att = GoalAttractor(kind=kind, scale=2.0, near_boost=boost, near_length=0.5)
+    rmp = RMPflow(attractor=att, reactive=ReactiveRMP(scale=0.7))
     kin = PandaKinematics()
     q, qd, goal, a = _tree_states(8, seed=1)
     q[0] = LIM.q_min + 0.02  # inside every lower joint-limit zone

@@ -4,6 +4,8 @@ baseline_kind: paper      # paper: f = -k d - w d_dot, M = I | soft: RMP2/Lula s
 baseline_gain: 4.0        # k (paper attractor); null: the kind's default
 baseline_damping: 4.0     # w
 baseline_metric: 1.0      # scale of M_b
+baseline_near_boost: 0.0  # g_b: M_b *= 1 + g_b exp(-|d|^2 / 2 l_g^2) near the goal (paper: 0)
+baseline_near_length: 0.1 # l_g (m)
 action_scale: 3.0         # rad/s^2 per unit of the policy's action (paper-like bound)
 reactive_metric: 1.0      # scale of M_r
 reactive_damping: 0.5     # w_r (docs/rmpflow.md)

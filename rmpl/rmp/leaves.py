@@ -14,7 +14,13 @@ Baseline goal attractor, ``kind="paper"`` (paper Sec. 4.2; a GDS with ``G = I``,
 ``grad Phi = k d``)::
 
     d = x - x_g,  d_dot = x_dot = J q_dot
-    a_b = -k d - w d_dot,        M_b = scale_b I,        f_b = M_b a_b
+    a_b = -k d - w d_dot,        M_b = scale_b (1 + g_b exp(-|d|^2 / (2 l_g^2))) I,   f_b = M_b a_b
+
+The paper has ``g_b = 0`` (``M_b = I``). ``g_b > 0`` (``near_boost``, length ``l_g =
+near_length``) raises the baseline's weight near the goal, as the target RMPs of Cheng et al.
+(2018) do: a residual bias ``a`` then shifts the equilibrium by about
+``scale_r action_scale |a| / (k scale_b (1 + g_b))`` instead of ``... / (k scale_b)``
+(docs/learning.md: imitation errors of 0.2 left the arm 5-10 cm off the goal with ``g_b = 0``).
 
 ``kind="soft"`` (the RMP2 / Isaac Lula target RMP, Li et al. 2021)::
 
@@ -127,11 +133,16 @@ class GoalAttractor:
     rho: float = 0.5  # weight of the d_hat d_hat^T direction far from the goal
     boost: float = 2.0  # metric boost at the goal
     boost_length: float = 0.03  # l_b (m)
+    # paper attractor only: metric boost near the goal (0: the paper's M_b = I)
+    near_boost: float = 0.0  # g_b
+    near_length: float = 0.1  # l_g (m)
 
     def __post_init__(self):
         if self.kind not in ("paper", "soft"):
             raise ValueError(f"GoalAttractor.kind={self.kind!r}; allowed: 'paper', 'soft'")
-        _positive(self, "accel_eps", "metric_length", "boost_length")
+        _positive(self, "accel_eps", "metric_length", "boost_length", "near_length")
+        if self.near_boost < 0:
+            raise ValueError(f"GoalAttractor.near_boost={self.near_boost}; must be >= 0")
         gain, damping = _ATTRACTOR_DEFAULTS[self.kind]
         if self.gain is None:
             object.__setattr__(self, "gain", gain)
@@ -144,6 +155,10 @@ class GoalAttractor:
         eye = _eye(d, 3)
         if self.kind == "paper":
             a = (-self.gain) * d - self.damping * xd
+            if self.near_boost > 0:
+                n2 = (d * d).sum(-1)[..., None, None]
+                w = 1 + self.near_boost * _exp(-0.5 * n2 / self.near_length**2)
+                return a, self.scale * w * eye
             M = self.scale * eye
             if d.ndim > 1:
                 M = (

@@ -66,7 +66,7 @@ def panda_urdf_path() -> Path:
     txt = re.sub(r'(<joint name="panda_finger_joint\d" type=")prismatic', r"\1fixed", txt)
     out = _cache_dir() / "panda_fixed_fingers.urdf"
     if not out.exists() or out.read_text() != txt:
-        tmp = out.with_suffix(".tmp")
+        tmp = out.with_suffix(f".{os.getpid()}.tmp")  # per process: parallel jobs share the cache
         tmp.write_text(txt)
         tmp.replace(out)
     return out
@@ -116,12 +116,17 @@ def panda_mjcf_path() -> Path:
         1,
     )
     cache = _cache_dir()
-    tmp_urdf = cache / "panda_for_mujoco.urdf"
+    # Intermediate files are per process and the result is renamed into place, so parallel jobs
+    # (a joblib sweep) never read each other's half-written files.
+    pid = os.getpid()
+    tmp_urdf = cache / f"panda_for_mujoco.{pid}.urdf"
     tmp_urdf.write_text(urdf)
     model = mujoco.MjModel.from_xml_path(str(tmp_urdf))
-    raw = cache / "panda_raw.xml"
+    raw = cache / f"panda_raw.{pid}.xml"
     mujoco.mj_saveLastXML(str(raw), model)
     tree = ET.parse(raw)
+    tmp_urdf.unlink(missing_ok=True)
+    raw.unlink(missing_ok=True)
     root = tree.getroot()
     _fold_frames(root)
     world = root.find("worldbody")
@@ -165,7 +170,7 @@ def panda_mjcf_path() -> Path:
         )
     # frictionloss/armature are left as the URDF gives them (none); damping from the URDF.
     out = cache / "panda.xml"
-    tmp = out.with_suffix(".tmp.xml")
+    tmp = out.with_suffix(f".{pid}.tmp.xml")
     tree.write(tmp)
     tmp.replace(out)
     return out

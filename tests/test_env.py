@@ -1,5 +1,7 @@
 """The reach-avoid env: real MuJoCo, real rendering, real Pinocchio."""
 
+import os
+
 import mujoco
 import numpy as np
 import pinocchio as pin
@@ -198,3 +200,22 @@ def test_commanded_acceleration_is_tracked():
         td = e.step(td)["next"]
     np.testing.assert_allclose(td["qd"].numpy(), (qd0 + 0.5 * qdd).numpy(), atol=0.03)
     e.close()
+
+
+def _build_panda_mjcf(cache: str) -> str:
+    os.environ["RMPL_CACHE"] = cache
+    from dm_control import mjcf
+
+    from rmpl.robot import panda_mjcf_path
+
+    return mjcf.from_path(str(panda_mjcf_path())).model
+
+
+def test_parallel_jobs_build_the_robot_cache_without_racing(tmp_path):
+    """Joblib sweeps start several processes on an empty cache at once (found in a 2-job run)."""
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(3) as pool:
+        models = pool.map(_build_panda_mjcf, [str(tmp_path)] * 6)
+    assert models == ["panda"] * 6
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["panda.xml", "panda_fixed_fingers.urdf"]

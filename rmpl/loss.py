@@ -370,29 +370,39 @@ class TD3Updater:
                 raise RuntimeError("fast path: every trained parameter must belong to a Linear")
 
     # ------------------------------------------------------------------ public API
-    def update(self, batch: TensorDictBase) -> dict[str, float]:
+    def update(self, batch: TensorDictBase, actor: bool = True) -> dict[str, float]:
         """One TD3 iteration on ``batch``; writes ``batch[priority_key] = |delta|`` (shape ``(B,)``).
 
         Returns ``loss_qvalue`` (weighted critic loss), ``td_error`` (mean ``|delta|``) and, on
         actor steps, ``loss_actor`` (the full actor loss) and ``q_actor`` (mean ``Q_1(s, pi(s))``).
+        ``actor=False`` (critic warm-up) trains the critics only; the targets still follow every
+        ``policy_delay`` updates.
         """
         self.num_updates += 1
-        actor_step = self.num_updates % self.policy_delay == 0
+        delayed = self.num_updates % self.policy_delay == 0
         step = self._update_fast if self.fast else self._update_reference
         if self.matmul_precision == "ieee":
-            return step(batch, actor_step)
-        flags = torch.backends.mkldnn.matmul
-        prev = flags.fp32_precision
-        flags.fp32_precision = self.matmul_precision
-        try:
-            return step(batch, actor_step)
-        finally:
-            flags.fp32_precision = prev
+            out = step(batch, actor and delayed)
+        else:
+            flags = torch.backends.mkldnn.matmul
+            prev = flags.fp32_precision
+            flags.fp32_precision = self.matmul_precision
+            try:
+                out = step(batch, actor and delayed)
+            finally:
+                flags.fp32_precision = prev
+        if delayed and not actor:
+            with torch.no_grad():
+                if self.fast:
+                    self._polyak()
+                elif self._soft is not None:
+                    self._soft.step()
+        return out
 
-    def train_step(self, replay) -> dict[str, float]:
+    def train_step(self, replay, actor: bool = True) -> dict[str, float]:
         """Sample from ``replay``, :meth:`update`, and write the new priorities back (if PER)."""
         batch = sample_batch(replay)
-        out = self.update(batch)
+        out = self.update(batch, actor=actor)
         write_priorities(replay, batch)
         return out
 

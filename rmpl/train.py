@@ -59,6 +59,10 @@ def check_train_config(cfg: DictConfig) -> None:
     ):
         if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
             raise UsageError(f"{name}={v!r} must be a positive integer")
+    for name in ("dagger_steps", "bc_batch_size", "critic_warmup_updates", "dagger_rounds"):
+        v = t.get(name)
+        if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 0):
+            raise UsageError(f"trainer.{name}={v!r} must be a non-negative integer (or null)")
     if not (isinstance(a.lr, float | int) and a.lr > 0):
         raise UsageError(f"algo.lr={a.lr!r} must be a positive number")
     if a.noise not in ("gaussian", "ou"):
@@ -266,13 +270,18 @@ class Trainer:
         """Seed the replay with noisy heuristic episodes (trainer.demo_steps) and BC-pretrain.
 
         With ``trainer.dagger_rounds = R > 0``, R rounds of DAgger follow (Ross et al. 2011):
-        the cloned actor (plus noise 0.1) acts for ``demo_steps / 2`` steps, every visited state
-        is labelled with the demonstrator's action, and BC runs again on all labels.
+        the cloned actor (plus noise 0.1) acts for ``trainer.dagger_steps`` steps (default
+        ``demo_steps / 2``), every visited state is labelled with the demonstrator's action, and
+        BC runs again on all labels. ``trainer.critic_warmup_updates`` critic-only TD3 updates
+        then fit Q to the demonstration data before the actor follows it. Every env step taken
+        here counts towards ``trainer.total_steps`` (the budget is the whole run's).
+
+        Returns the number of env steps taken.
         """
         T = self.cfg.trainer
         n = min(T.demo_steps, T.demo_cap if T.demo_cap is not None else T.demo_steps)
         if n <= 0 or self.step > 0:
-            return
+            return 0
         if T.demonstrator == "oracle":
             from rmpl.demo import OracleResidual
 
@@ -288,16 +297,31 @@ class Trainer:
         )
         bar.set_description("demos")
         steps, eps = self._demo_rollouts(demo, None, n, noise=0.2)
+        total = steps
         logger.log_scalar("demo/success_rate", float(np.mean(eps)), step=0)
         bar.write(f"demos: {steps} steps, {len(eps)} episodes, success {np.mean(eps):.0%}")
         self.bc_pretrain(n_bc)
+        n_dagger = T.get("dagger_steps") or max(n // 2, 1)
+        if T.demo_cap is not None:
+            n_dagger = min(n_dagger, T.demo_cap)
         for r in range(T.get("dagger_rounds", 0)):
-            steps, eps = self._demo_rollouts(demo, self.actor, max(n // 2, 1), noise=0.1)
+            bar.set_description(f"dagger {r + 1}")
+            steps, eps = self._demo_rollouts(demo, self.actor, n_dagger, noise=0.1)
+            total += steps
+            logger.log_scalar("demo/dagger_actor_success", float(np.mean(eps)), step=total)
             bar.write(
                 f"dagger round {r + 1}: {steps} relabelled steps, actor success {np.mean(eps):.0%}"
             )
             self.bc_pretrain(n_bc)
+        n_warm = int(T.get("critic_warmup_updates", 0))
+        if T.bc_cap is not None:
+            n_warm = min(n_warm, T.bc_cap)
+        if n_warm > 0:
+            bar.set_description("critic warm-up")
+            for _ in range(n_warm):
+                self.updater.train_step(self.replay, actor=False)
         bar.set_description("train")
+        return total
 
     def _demo_rollouts(self, demo, actor, n: int, noise: float) -> tuple[int, list[bool]]:
         """Episodes acted by ``actor`` (or by ``demo`` if None) + noise, labelled by ``demo``."""
@@ -330,8 +354,11 @@ class Trainer:
         if n <= 0 or not self.bc:
             return
         opt = self.updater.actor_optim
+        bs = int(self.cfg.trainer.get("bc_batch_size") or self.cfg.algo.batch_size)
+        from rmpl.memory import sample_batch
+
         for _ in range(n):
-            b = self.replay.sample()
+            b = sample_batch(self.replay, bs)
             m = b["is_demo"].float().view(-1)
             pred = self.actor(b.select("observation").clone())["action"]
             loss = (((pred - b["demo_action"]) ** 2).mean(-1) * m).sum() / m.sum().clamp(min=1.0)
@@ -456,7 +483,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         total=total, initial=tr.step, disable=not T.progress, dynamic_ncols=True, desc="train"
     )
     if tr.step == 0 and T.demo_steps > 0 and T.demo_cap != 0:
-        tr.run_demos(logger, bar)
+        demo_steps = tr.run_demos(logger, bar)
+        tr.step += demo_steps
+        tr.next_eval = tr.step + T.eval_every
+        bar.update(demo_steps)
         ev = tr.evaluate()
         ev["after"] = "demos+bc_pretrain"
         with (run_dir / "evals.jsonl").open("a") as f:

@@ -321,6 +321,21 @@ def test_actor_and_targets_update_every_policy_delay(fast):
                         torch.testing.assert_close(now[k], expect, rtol=1e-5, atol=1e-7)
 
 
+@pytest.mark.parametrize("fast", [True, False])
+def test_critic_warmup_freezes_the_actor_but_not_the_targets(fast):
+    up = build(fast=fast, lr=1e-2, policy_delay=2)
+    lm = up.loss
+    a0 = _snapshot(lm.actor_network_params)
+    for call in range(1, 5):
+        c0 = _snapshot(lm.qvalue_network_params)
+        tc0 = _snapshot(lm.target_qvalue_network_params)
+        out = up.update(batch(seed=call), actor=False)
+        assert _changed(c0, lm.qvalue_network_params)
+        assert _changed(tc0, lm.target_qvalue_network_params) == (call % 2 == 0)
+        assert "loss_actor" not in out
+    assert not _changed(a0, lm.actor_network_params)
+
+
 @pytest.mark.parametrize(
     "extras, loss_function", [(False, "l2"), (True, "l2"), (False, "smooth_l1"), (True, "l1")]
 )

@@ -142,3 +142,28 @@ def test_recording_does_not_change_training(tmp_path):
     train(_cfg("trainer.record_every=1", "trainer.record_eval=true"), tmp_path / "rec")
     assert list((tmp_path / "rec" / "recordings").glob("*.rrd"))
     assert _episodes(tmp_path / "plain") == _episodes(tmp_path / "rec")
+
+
+def test_dagger_and_critic_warmup_count_their_env_steps(tmp_path):
+    """Demonstrations, DAgger rounds and critic warm-up run, and their env steps enter the budget."""
+    cfg = _cfg(
+        "trainer.demo_steps=60",
+        "trainer.bc_pretrain_updates=5",
+        "trainer.dagger_rounds=1",
+        "trainer.dagger_steps=40",
+        "trainer.critic_warmup_updates=4",
+        "trainer.bc_batch_size=32",
+        "trainer.total_steps=200",
+        experiment="rpl_single_state",
+    )
+    summary = train(cfg, tmp_path)
+    evals = [json.loads(x) for x in (tmp_path / "evals.jsonl").read_text().splitlines()]
+    first = evals[0]
+    assert first["after"] == "demos+bc_pretrain"
+    assert first["step"] >= 100  # 60 demo + 40 DAgger steps at least (whole episodes)
+    s = load_checkpoint(tmp_path / "checkpoint.pt")
+    assert s["updater"]["num_updates"] >= 4  # the critic warm-up went through the updater
+    rl_steps = sum(e["length"] for e in _episodes(tmp_path))
+    assert summary["step"] == first["step"] + rl_steps
+    with pytest.raises(UsageError, match="trainer.dagger_steps"):
+        train(_cfg("trainer.dagger_steps=-3"), tmp_path / "bad")

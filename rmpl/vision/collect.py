@@ -8,7 +8,7 @@ fed to the same RMPflow transform as training (with the baseline on, so the arm 
 start and goal and past the obstacles). Episodes are short (``episode_length``) so that obstacle
 shapes and poses vary widely; each scene has 1-3 obstacles of every configured shape.
 
-Stored (TensorDict memmap, one row per image)::
+Stored (TensorDict memmap, one row per image; rows are written one episode slice at a time)::
 
     pixels (N, H, W, 3) uint8     goal_pos (N, 3)        q (N, 7)
     obstacles_pos (N, 3, 3)       obstacles_size (N, 3, 3)   obstacles_shape (N, 3) int (-1: none)
@@ -49,19 +49,16 @@ def collect_brownian(
         )
         envs[n] = make_stack(t, rmp=rmp, obs_kind="state", relative=False, seed=seed * 10 + n)
     H = task.image_size
-    out = TensorDict(
-        {
-            "pixels": torch.zeros(size, H, H, 3, dtype=torch.uint8),
-            "goal_pos": torch.zeros(size, 3),
-            "q": torch.zeros(size, 7),
-            "obstacles_pos": torch.zeros(size, MAX_OBSTACLES, 3),
-            "obstacles_size": torch.zeros(size, MAX_OBSTACLES, 3),
-            "obstacles_shape": torch.full((size, MAX_OBSTACLES), -1, dtype=torch.int64),
-            "obstacle_mask": torch.zeros(size, MAX_OBSTACLES, dtype=torch.bool),
-            "num_obstacles": torch.zeros(size, dtype=torch.int64),
-        },
-        batch_size=[size],
-    )
+    cols = {
+        "pixels": torch.zeros(size, H, H, 3, dtype=torch.uint8),
+        "goal_pos": torch.zeros(size, 3),
+        "q": torch.zeros(size, 7),
+        "obstacles_pos": torch.zeros(size, MAX_OBSTACLES, 3),
+        "obstacles_size": torch.zeros(size, MAX_OBSTACLES, 3),
+        "obstacles_shape": torch.full((size, MAX_OBSTACLES), -1, dtype=torch.int64),
+        "obstacle_mask": torch.zeros(size, MAX_OBSTACLES, dtype=torch.bool),
+        "num_obstacles": torch.zeros(size, dtype=torch.int64),
+    }
     rng = np.random.default_rng(seed)
     i, ep = 0, 0
     bar = tqdm(total=size, disable=not progress, desc="collect", dynamic_ncols=True)
@@ -70,31 +67,32 @@ def collect_brownian(
         ep += 1
         td = env.reset()
         a = rng.uniform(-1, 1, 7)
-        for _ in range(episode_length):
-            if i >= size:
-                break
-            ob = td["obstacles"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
-            out[i] = TensorDict(
-                {
-                    "pixels": td["pixels"],
-                    "goal_pos": td["goal_pos"],
-                    "q": td["q"],
-                    "obstacles_pos": ob[:, 1:4],
-                    "obstacles_size": ob[:, 4:7],
-                    "obstacles_shape": torch.where(ob[:, 0] > 0.5, ob[:, 7:].argmax(-1), -1),
-                    "obstacle_mask": ob[:, 0] > 0.5,
-                    "num_obstacles": (ob[:, 0] > 0.5).sum(),
-                },
-                batch_size=[],
-            )
-            i += 1
-            bar.update(1)
+        rows: dict[str, list[torch.Tensor]] = {"pixels": [], "goal_pos": [], "q": [], "obs": []}
+        for _ in range(min(episode_length, size - i)):
+            for k in ("pixels", "goal_pos", "q"):
+                rows[k].append(td[k])
+            rows["obs"].append(td["obstacles"])
             a = np.clip(a - theta * a + sigma * rng.normal(size=7), -1.0, 1.0)
             td["action"] = torch.as_tensor(a, dtype=torch.float32)
             td = env.step(td)
             if bool(td["next", "done"]):
                 break
             td = td["next"]
+        # one slice write per episode (a row at a time through TensorDict costs ~0.2 ms a row)
+        n = len(rows["q"])
+        sl = slice(i, i + n)
+        for k in ("pixels", "goal_pos", "q"):
+            cols[k][sl] = torch.stack(rows[k])
+        ob = torch.stack(rows["obs"]).view(n, MAX_OBSTACLES, OBSTACLE_FEATURES)
+        present = ob[..., 0] > 0.5
+        cols["obstacles_pos"][sl] = ob[..., 1:4]
+        cols["obstacles_size"][sl] = ob[..., 4:7]
+        cols["obstacles_shape"][sl] = torch.where(present, ob[..., 7:].argmax(-1), -1)
+        cols["obstacle_mask"][sl] = present
+        cols["num_obstacles"][sl] = present.sum(-1)
+        i += n
+        bar.update(n)
+    out = TensorDict(cols, batch_size=[size])
     bar.close()
     for e in envs.values():
         e.close()

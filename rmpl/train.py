@@ -282,16 +282,7 @@ class Trainer:
         n = min(T.demo_steps, T.demo_cap if T.demo_cap is not None else T.demo_steps)
         if n <= 0 or self.step > 0:
             return 0
-        if T.demonstrator == "oracle":
-            from rmpl.demo import OracleResidual
-
-            demo = OracleResidual(to_container(self.cfg.rmp))
-        elif T.demonstrator == "heuristic":
-            from rmpl.heuristic import HeuristicResidual
-
-            demo = HeuristicResidual(action_scale=self.cfg.rmp.action_scale)
-        else:
-            raise UsageError(f"trainer.demonstrator={T.demonstrator!r}; allowed: oracle, heuristic")
+        demo = self.demonstrator()
         n_bc = min(
             T.bc_pretrain_updates, T.bc_cap if T.bc_cap is not None else T.bc_pretrain_updates
         )
@@ -322,6 +313,22 @@ class Trainer:
                 self.updater.train_step(self.replay, actor=False)
         bar.set_description("train")
         return total
+
+    def demonstrator(self):
+        """The residual demonstrator named by ``trainer.demonstrator`` (built once)."""
+        if getattr(self, "_demo", None) is None:
+            name = self.cfg.trainer.demonstrator
+            if name == "oracle":
+                from rmpl.demo import OracleResidual
+
+                self._demo = OracleResidual(to_container(self.cfg.rmp))
+            elif name == "heuristic":
+                from rmpl.heuristic import HeuristicResidual
+
+                self._demo = HeuristicResidual(action_scale=self.cfg.rmp.action_scale)
+            else:
+                raise UsageError(f"trainer.demonstrator={name!r}; allowed: oracle, heuristic")
+        return self._demo
 
     def _demo_rollouts(self, demo, actor, n: int, noise: float) -> tuple[int, list[bool]]:
         """Episodes acted by ``actor`` (or by ``demo`` if None) + noise, labelled by ``demo``."""
@@ -500,6 +507,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     ep_file = (run_dir / "episodes.jsonl").open("a")
     ev_file = (run_dir / "evals.jsonl").open("a")
     a_spec = tr.env.action_spec
+    # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
+    # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
+    label_online = bool(T.get("label_online", False)) and tr.bc
     while tr.step < total:
         td = tr.env.reset()
         stats = EpisodeStats(base, need_geometry=False)
@@ -516,6 +526,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         q_start = None
         while True:
             with torch.no_grad():
+                label = tr.demonstrator()(td.clone())["action"] if label_online else None
                 if tr.step < T.warmup_steps:
                     td["action"] = a_spec.rand()
                 else:
@@ -527,7 +538,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             stats.step(td)
             if rec is not None:
                 rec.step(td)
-            tr._store(td, None)
+            tr._store(td, label)
             tr.step += 1
             tr.explore.step(1)
             bar.update(1)

@@ -167,3 +167,23 @@ def test_dagger_and_critic_warmup_count_their_env_steps(tmp_path):
     assert summary["step"] == first["step"] + rl_steps
     with pytest.raises(UsageError, match="trainer.dagger_steps"):
         train(_cfg("trainer.dagger_steps=-3"), tmp_path / "bad")
+
+
+def test_online_labels_mark_every_rl_transition_as_a_demonstration(tmp_path):
+    cfg = _cfg(
+        "trainer.label_online=true",
+        "trainer.demo_steps=0",
+        "trainer.warmup_steps=0",
+        "trainer.total_steps=50",
+        experiment="rpl_single_state",
+    )
+    train(cfg, tmp_path)
+    from rmpl.memory import make_replay
+
+    replay = make_replay(capacity=5000, prioritized=True, alpha=0.6, beta=0.4, batch_size=8)
+    replay.loads(tmp_path / load_checkpoint(tmp_path / "checkpoint.pt")["replay_dir"])
+    data = replay[:]
+    assert len(data) >= 40 and bool(data["is_demo"].all())
+    # the labels are the oracle's residual, not the executed (noisy) action
+    assert not torch.allclose(data["demo_action"], data["action"])
+    assert data["demo_action"].abs().max() <= 1.0

@@ -6,6 +6,7 @@ bc_pretrain_updates: 0     # behaviour-cloning updates of the actor on the demos
 dagger_rounds: 0           # DAgger rounds after BC: the actor acts, the demonstrator labels
 dagger_steps: null         # env steps per DAgger round (null: demo_steps / 2)
 bc_batch_size: null        # batch of the BC pre-training updates (null: algo.batch_size)
+label_online: false        # the demonstrator also labels every RL transition (BC on own states)
 critic_warmup_updates: 0   # critic-only TD3 updates on the demonstrations before RL starts
 demo_cap: null             # debug=smoke caps demo_steps / bc_pretrain_updates with these
 bc_cap: null

@@ -12,7 +12,7 @@ from tensordict import TensorDict
 
 from rmpl.vision.dataset import load_dataset, save_dataset
 from rmpl.vision.figures import reconstruction_grid, traversal_grid
-from rmpl.vision.probe import linear_probe, probe_vae, r2_score, ridge_fit
+from rmpl.vision.probe import encode_dataset, linear_probe, probe_vae, r2_score, ridge_fit
 from rmpl.vision.toy_scene import render_sphere_dataset
 from rmpl.vision.train_vae import evaluate, split_indices, train_vae
 from rmpl.vision.transform import FrozenEncoder, VAEEncoderTransform
@@ -20,8 +20,10 @@ from rmpl.vision.vae import (
     BetaSchedule,
     BetaVAE,
     CheckpointError,
+    background_image,
     kl_per_dim,
     load_vae,
+    pixel_weights,
     save_vae,
     to_float_image,
     vae_loss,
@@ -111,6 +113,76 @@ def test_reconstruction_term_is_bernoulli_nll_summed_per_image():
     nll = -(t * p.log() + (1 - t) * (1 - p).log()).flatten(1).sum(1).mean()
     assert math.isclose(float(parts["recon"]), float(nll), rel_tol=1e-4)
     assert math.isclose(float(loss.detach()), float(nll), rel_tol=1e-4)  # beta = 0: loss is recon
+
+
+def _floor_with_object(n: int = 4, seed: int = 0) -> torch.Tensor:
+    """uint8 (n, 64, 64, 3): a grey checker floor, a moving white 30x10 'arm' block (rows 10-39)
+    and a 3x3 red 'goal' (below it)."""
+    g = torch.Generator().manual_seed(seed)
+    yy, xx = torch.meshgrid(torch.arange(64), torch.arange(64), indexing="ij")
+    floor = torch.where(((yy // 8 + xx // 8) % 2) == 0, 100, 140).to(torch.uint8)
+    x = floor[None, :, :, None].repeat(n, 1, 1, 3)
+    for i in range(n):
+        x[i, 10:40, 6 * i : 6 * i + 10] = 235  # white, unsaturated; moves 6 px an image
+        r, c = (
+            torch.randint(45, 58, (1,), generator=g).item(),
+            torch.randint(0, 61, (1,), generator=g).item(),
+        )
+        x[i, r : r + 3, c : c + 3] = torch.tensor([230, 20, 20], dtype=torch.uint8)
+    return x
+
+
+def test_weighted_reconstruction_is_plain_at_weight_one_and_upweights_objects():
+    torch.manual_seed(0)
+    vae = _randomised_bn(BetaVAE(64, 4))
+    x = _floor_with_object(3)
+    plain, parts = vae_loss(vae, x, beta=0.5, sample=False)
+    for w in (None, torch.ones(3, 1, 64, 64), pixel_weights(x, "saturation", scale=0.0)):
+        loss, p2 = vae_loss(vae, x, beta=0.5, sample=False, weight=w)
+        assert torch.equal(loss, plain) and torch.equal(p2["recon"], parts["recon"])
+    assert pixel_weights(x, "none", scale=10.0) is None
+    # saturation: exactly the 9 red pixels per image get 1 + scale; floor and white block get 1
+    w = pixel_weights(x, "saturation", scale=10.0, threshold=0.2)
+    assert w.shape == (3, 1, 64, 64)
+    assert torch.equal((w == 11.0).flatten(1).sum(1), torch.tensor([9, 9, 9]))
+    assert set(w.unique().tolist()) == {1.0, 11.0}
+    # background: the median of many images is the floor; the block and the goal differ from it
+    bg = background_image(_floor_with_object(9, seed=1))
+    wb = pixel_weights(x, "background", scale=10.0, threshold=0.1, background=bg)
+    assert torch.equal((wb == 11.0).flatten(1).sum(1), torch.tensor([300 + 9] * 3))
+    # the weighted term is sum_p w_p BCE_p (the same w for the three channels)
+    loss, p3 = vae_loss(vae, x, beta=0.0, sample=False, weight=w)
+    with torch.no_grad():
+        logits = vae.decode_logits(vae.encode(x)[0])
+    t = to_float_image(x)
+    bce = torch.nn.functional.binary_cross_entropy_with_logits(logits, t, reduction="none")
+    assert math.isclose(float(p3["recon"]), float((bce * w).flatten(1).sum(1).mean()), rel_tol=1e-5)
+    obj = (w == 11.0).expand_as(bce)
+    gain = float(p3["recon"] - parts["recon"])
+    assert math.isclose(gain, float(10.0 * bce[obj].sum() / 3), rel_tol=1e-4)
+    with pytest.raises(ValueError, match="background image"):
+        pixel_weights(x, "background", scale=1.0)
+    with pytest.raises(ValueError, match="kind"):
+        pixel_weights(x, "edges", scale=1.0)
+
+
+def test_free_bits_floor_the_kl_per_dimension():
+    torch.manual_seed(0)
+    vae = _randomised_bn(BetaVAE(64, 4))
+    x = _floor_with_object(8)
+    plain, parts = vae_loss(vae, x, beta=1.0, sample=False)
+    with torch.no_grad():
+        mu, ls = vae.encode(x)
+    kl_d = kl_per_dim(mu, ls).mean(0)
+    lam = float(kl_d.max()) + 1.0  # above every dimension: the KL term is the constant d lam
+    fb, p2 = vae_loss(vae, x, beta=1.0, sample=False, free_bits=lam)
+    assert torch.equal(p2["kl"], parts["kl"])  # reported KL stays the plain one
+    assert math.isclose(float(fb.detach() - p2["recon"]), 4 * lam, abs_tol=1e-2)  # float32 sums
+    mid = float(kl_d.median())
+    fb2, _ = vae_loss(vae, x, beta=1.0, sample=False, free_bits=mid)
+    kl_fb = float(kl_d.clamp_min(mid).sum())
+    assert kl_fb > float(kl_d.sum()) + 1e-3  # the floor lifts the smaller dimensions
+    assert math.isclose(float(fb2.detach() - parts["recon"]), kl_fb, abs_tol=1e-2)
 
 
 def test_beta_schedules():
@@ -216,6 +288,12 @@ def test_probe_uses_held_out_images_and_masks(spheres):
     assert out["n_train"] == 300 and out["n_val"] == 100
     assert {"r2/obstacles_pos/0", "r2/obstacles_pos/1", "r2/goal_pos"} <= out.keys()
     assert "r2/obstacles_pos/2" not in out  # slot 2 never present
+    # the single-obstacle probe: fit and scored on the images with one obstacle (odd indices)
+    mu = encode_dataset(vae, data["pixels"])[0]
+    one_tr, one_va = tr[tr % 2 == 1], va[va % 2 == 1]
+    pos = data["obstacles_pos"][:, 0]
+    ref = linear_probe(mu[one_tr], pos[one_tr], mu[one_va], pos[one_va])
+    assert math.isclose(out["r2/obstacle_single"], float(ref.mean()), rel_tol=1e-6, abs_tol=1e-9)
     assert len(out["kl_per_dim"]) == 8 and 0 <= out["active_dims"] <= 8
     assert 0.0 < out["recon_mse"] < 1.0 and out["recon_bce"] > 0
     with pytest.raises(ValueError, match="share"):
@@ -317,3 +395,31 @@ def test_transform_on_the_real_env():
     with pytest.raises(ValueError, match="image_size mismatch"):
         bad = TransformedEnv(make_env(seed=0, image_size=64), VAEEncoderTransform(BetaVAE(128, 8)))
         _ = bad.observation_spec
+
+
+# -- cache keys -------------------------------------------------------------------------------
+def test_cache_key_covers_training_settings_and_dataset_key_only_the_images():
+    from rmpl.env import TaskConfig
+    from rmpl.vision.cache import cache_dir, dataset_dir, vae_settings
+
+    base = {"latent_dim": 16, "beta_max": 1.0, "anneal_steps": 1000, "epochs": 15,
+            "batch_size": 128, "lr": 1e-3, "dataset_size": 30000, "episode_length": 20,
+            "ou_theta": 0.15, "ou_sigma": 0.6, "recon_weight": "saturation",
+            "weight_scale": 20.0, "weight_threshold": 0.2, "free_bits": 0.0}  # fmt: skip
+    task = TaskConfig()
+    s0 = vae_settings(task, base)
+    for k, v in [("recon_weight", "background"), ("weight_scale", 5.0), ("free_bits", 0.5),
+                 ("weight_threshold", 0.3), ("beta_max", 0.1), ("lr", 3e-4), ("epochs", 4),
+                 ("batch_size", 64), ("latent_dim", 32)]:  # fmt: skip
+        s = vae_settings(task, {**base, k: v})
+        assert cache_dir(s) != cache_dir(s0), k  # a new model setting never reuses a cached VAE
+        assert dataset_dir(s) == dataset_dir(s0), k  # ... but reuses the collected images
+    s = vae_settings(task, {**base, "dataset_size": 1000})
+    assert dataset_dir(s) != dataset_dir(s0) and cache_dir(s) != cache_dir(s0)
+    # every spelling of the plain loss is one key, also a config from before the options existed
+    plain = {k: v for k, v in base.items() if k not in ("recon_weight", "weight_scale",
+                                                        "weight_threshold", "free_bits")}  # fmt: skip
+    keys = {cache_dir(vae_settings(task, {**base, "recon_weight": "none"})),
+            cache_dir(vae_settings(task, {**base, "weight_scale": 0.0})),
+            cache_dir(vae_settings(task, plain))}  # fmt: skip
+    assert len(keys) == 1

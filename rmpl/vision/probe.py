@@ -7,6 +7,8 @@ Linear probe (ridge regression, closed form, on the latent means mu = E[z|o])
     R^2_k = 1 - sum_i (y_ik - yhat_ik)^2 / sum_i (y_ik - mean_i y_ik)^2   per output k,
     where the mean is the held-out targets' own mean, so predicting a constant scores <= 0.
 Obstacle positions come with a mask (N, 3): slot s is probed only on images where it exists.
+``r2/obstacle_single`` probes the one obstacle of the single-obstacle images (fit and scored on
+those only): the issue's target (R^2 >= 0.9), free of which slot holds which of several objects.
 
 KL per latent dimension (nats, held-out mean): KL_j = 1/2 (mu_j^2 + sigma_j^2 - 1) - log sigma_j;
 a dimension is "active" when its KL exceeds ``active_kl`` (0.05 nats by default).
@@ -83,7 +85,8 @@ def probe_vae(
     "obstacles_pos" (N, M, 3) with "obstacle_mask" (N, M). Returns plain floats / lists:
     ``r2/goal_pos`` (mean over xyz) and ``r2/goal_pos/{x,y,z}``, ``r2/obstacles_pos`` (mean
     over the slots that have >= ``min_samples`` held-out images) and
-    ``r2/obstacles_pos/{s}`` per slot, ``kl_per_dim`` (held-out mean, nats), ``kl_total``,
+    ``r2/obstacles_pos/{s}`` per slot, ``r2/obstacle_single`` (and ``/{x,y,z}``: the obstacle
+    of the images with exactly one, when >= ``min_samples`` held-out ones), ``kl_per_dim`` (held-out mean, nats), ``kl_total``,
     ``active_dims``, ``recon_bce`` (per image, summed over pixels), ``recon_mse`` (per pixel
     in [0, 1] units), ``n_train``, ``n_val``.
     """
@@ -128,6 +131,14 @@ def probe_vae(
             slots.append(float(r2.mean()))
         if slots:
             out["r2/obstacles_pos"] = sum(slots) / len(slots)
+        one = mask.sum(1) == 1
+        mtr, mva = one[train_idx], one[val_idx]
+        if int(mtr.sum()) >= max(min_samples, mu_tr.shape[1] + 2) and int(mva.sum()) >= min_samples:
+            pos = (obs * mask[..., None]).sum(1)  # the one present obstacle
+            r2 = linear_probe(mu_tr[mtr], pos[train_idx][mtr], mu_va[mva], pos[val_idx][mva], lam)
+            out["r2/obstacle_single"] = float(r2.mean())
+            for ax, v in zip("xyz", r2.tolist()):
+                out[f"r2/obstacle_single/{ax}"] = v
 
     kl = kl_per_dim(mu_va, ls_va).mean(0)
     out["kl_per_dim"] = kl.tolist()

@@ -5,6 +5,12 @@ trains on it, and :func:`rmpl.vision.probe.probe_vae` evaluates on exactly those
 (their indices are returned in ``history["val_idx"]``). Beta follows
 :class:`rmpl.vision.vae.BetaSchedule` per optimiser step.
 
+Optional (see :mod:`rmpl.vision.vae`): a foreground-weighted reconstruction loss
+(``recon_weight`` = "background" | "saturation", ``weight_scale``, ``weight_threshold``; the
+background is the per-pixel median of the training split) and a free-bits KL (``free_bits``).
+The validation figures in ``history`` are always the plain (unweighted) loss, so runs with
+different weights compare.
+
 Speed (this 2-core machine, 64x64, batch 128; ``python -m rmpl.bench vision``):
     idle machine, 2 threads   ~0.12 s/step (~1000 img/s): 30k images (27k train) x 8 epochs
                               = 1680 steps in ~3.5 min
@@ -22,7 +28,7 @@ from contextlib import contextmanager
 
 import torch
 
-from rmpl.vision.vae import BetaSchedule, BetaVAE, vae_loss
+from rmpl.vision.vae import BetaSchedule, BetaVAE, background_image, pixel_weights, vae_loss
 
 DEFAULT_EPOCHS = 8
 
@@ -88,12 +94,19 @@ def train_vae(
     device: str | torch.device = "cpu",
     num_threads: int | None = 2,
     progress: bool = True,
+    recon_weight: str = "none",
+    weight_scale: float = 0.0,
+    weight_threshold: float = 0.1,
+    free_bits: float = 0.0,
 ) -> tuple[BetaVAE, dict]:
     """Train a :class:`BetaVAE` on uint8 images (N, H, W, 3), H == W a multiple of 32.
 
     Length: ``steps`` optimiser steps if given, else ``epochs`` passes over the training split.
     ``anneal_steps`` (KL warm-up length) defaults to a third of all steps.
     ``num_threads`` sets torch's intra-op threads during training (restored afterwards).
+    ``recon_weight`` / ``weight_scale`` / ``weight_threshold``: the per-pixel reconstruction
+    weights of :func:`rmpl.vision.vae.pixel_weights` ("none": the paper's plain loss);
+    ``free_bits``: the free-bits KL floor per dimension in nats (0: plain KL).
 
     Returns ``(model, history)``; the model is in eval mode on ``device``; ``history`` has
     per-epoch lists ``epoch, step, beta, train_loss, train_recon, train_kl, val_loss,
@@ -132,6 +145,10 @@ def train_vae(
         gen = torch.Generator().manual_seed(seed + 1)
         train_images = images[train_idx]  # a copy in RAM (also reads a memmap once)
         val_images = images[val_idx].to(device)
+        background = (
+            background_image(train_images).to(device) if recon_weight == "background" else None
+        )
+        pixel_weights(val_images[:1], recon_weight, weight_scale, weight_threshold, background)
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -148,7 +165,8 @@ def train_vae(
                     break
                 xb = train_images[perm[b * batch_size : (b + 1) * batch_size]].to(device)
                 beta = betas(step)
-                loss, parts = vae_loss(model, xb, beta)
+                wb = pixel_weights(xb, recon_weight, weight_scale, weight_threshold, background)
+                loss, parts = vae_loss(model, xb, beta, weight=wb, free_bits=free_bits)
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
@@ -197,6 +215,10 @@ def train_vae(
         beta_max=beta_max,
         anneal_steps=anneal_steps,
         schedule=schedule,
+        recon_weight=recon_weight,
+        weight_scale=weight_scale,
+        weight_threshold=weight_threshold,
+        free_bits=free_bits,
         seed=seed,
         n_train=n_train,
         n_val=len(val_idx),

@@ -24,6 +24,22 @@ Loss, per image, averaged over the batch (negative ELBO with a weight on KL)
     KL_j = 1/2 (mu_j^2 + sigma_j^2 - 1) - log sigma_j,   sigma_j = exp(log_std_j).
     The reparametrised sample is z = mu + sigma * eps, eps ~ N(0, I).
 
+Foreground-weighted reconstruction (optional, :func:`pixel_weights`; not in the paper)
+    The goal (radius 3.5 cm) and the obstacles cover 10-60 of the 4096 pixels of a 64x64 image;
+    under a plain per-pixel sum they are a rounding error next to the floor and the arm, and the
+    VAE leaves them out of z. A per-pixel weight w_p multiplies the BCE,
+        L_rec = sum_p w_p BCE(x_p, sigmoid(l_p)),   (the same w_p for the three channels)
+    kind "background":  w_p = 1 + scale * 1[max_c |x_pc - b_pc| > threshold], b = the per-pixel
+                        median of training images (the floor; the moving arm also differs from it);
+    kind "saturation":  w_p = 1 + scale * 1[max_c x_pc - min_c x_pc > threshold] (the goal and
+                        the obstacles are saturated colours, the arm is white and the floor grey);
+    kind "none":        w_p = 1 (the paper's loss).
+    w depends on the target x only (it is a constant of the optimisation, no gradient).
+
+Free bits (optional, Kingma et al. 2016): KL = sum_j max(lambda, mean_batch KL_j); a dimension
+    whose batch-mean KL is below ``free_bits`` = lambda nats costs nothing, so the prior does not
+    switch off weakly used dimensions. 0 (default) is the plain KL.
+
 Beta schedule (:class:`BetaSchedule`), after Bowman et al. 2015 (KL annealing):
     linear    beta(t) = beta_max * min(1, t / T)
     sigmoid   beta(t) = beta_max * sigmoid(k (t / T - 1/2)), k = 10 (so ~0 at 0, ~beta_max at T)
@@ -151,16 +167,69 @@ def kl_per_dim(mu: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
     return 0.5 * (mu.square() + torch.exp(2.0 * log_std) - 1.0) - log_std
 
 
+WEIGHT_KINDS = ("none", "background", "saturation")
+
+
+def background_image(images: torch.Tensor, max_images: int = 2000) -> torch.Tensor:
+    """Per-pixel, per-channel median of (up to ``max_images``, evenly spaced) images: float
+    (3, H, W) in [0, 1]. With a fixed camera this is the empty floor (objects move, so a pixel
+    shows the floor in most images)."""
+    x = torch.as_tensor(images)
+    if len(x) > max_images:
+        x = x[torch.linspace(0, len(x) - 1, max_images).long()]
+    return to_float_image(x).median(0).values
+
+
+def pixel_weights(
+    images: torch.Tensor,
+    kind: str = "none",
+    scale: float = 0.0,
+    threshold: float = 0.1,
+    background: torch.Tensor | None = None,
+) -> torch.Tensor | None:
+    """Per-pixel reconstruction weights (B, 1, H, W) for ``images`` (see module doc), or None for
+    kind "none" or scale 0 (the plain loss)."""
+    if kind not in WEIGHT_KINDS:
+        raise ValueError(f"recon weight kind must be one of {WEIGHT_KINDS}, got {kind!r}")
+    if scale < 0:
+        raise ValueError(f"recon weight scale must be >= 0, got {scale}")
+    if kind == "none" or scale == 0:
+        return None
+    x = to_float_image(images)
+    if kind == "background":
+        if background is None:
+            raise ValueError("recon weight kind 'background' needs a background image")
+        fg = (x - background.to(x.device)).abs().amax(1, keepdim=True) > threshold
+    else:
+        fg = (x.amax(1, keepdim=True) - x.amin(1, keepdim=True)) > threshold
+    return 1.0 + scale * fg.to(x.dtype)
+
+
 def vae_loss(
-    model: BetaVAE, images: torch.Tensor, beta: float, sample: bool = True
+    model: BetaVAE,
+    images: torch.Tensor,
+    beta: float,
+    sample: bool = True,
+    weight: torch.Tensor | None = None,
+    free_bits: float = 0.0,
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-    """(loss, parts): loss = mean_batch[ sum_pixels BCE + beta * sum_j KL_j ] (see module doc)."""
+    """(loss, parts): loss = mean_batch[ sum_pixels w BCE ] + beta * KL (see module doc).
+
+    ``weight``: per-pixel weights broadcastable to (B, 3, H, W) (:func:`pixel_weights`); None is
+    w = 1. ``free_bits``: lambda of the free-bits KL (0: the plain KL). ``parts["recon"]`` is the
+    weighted term that is optimised, ``parts["kl"]`` the plain KL (both means per image).
+    """
     x = to_float_image(images)
     logits, mu, log_std, _ = model(x, sample=sample)
-    recon = F.binary_cross_entropy_with_logits(logits, x, reduction="none").flatten(1).sum(1)
-    kl = kl_per_dim(mu, log_std).sum(1)
-    loss = (recon + beta * kl).mean()
-    return loss, {"recon": recon.mean().detach(), "kl": kl.mean().detach()}
+    bce = F.binary_cross_entropy_with_logits(logits, x, reduction="none")
+    if weight is not None:
+        bce = bce * weight
+    recon = bce.flatten(1).sum(1).mean()
+    kl_d = kl_per_dim(mu, log_std).mean(0)
+    kl = kl_d.sum()
+    kl_term = kl_d.clamp_min(free_bits).sum() if free_bits > 0 else kl
+    loss = recon + beta * kl_term
+    return loss, {"recon": recon.detach(), "kl": kl.detach()}
 
 
 @dataclass

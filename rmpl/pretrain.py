@@ -1,9 +1,12 @@
 """``python -m rmpl.pretrain [env.image_size=64] [vision.latent_dim=16] ...``: the visual latent model.
 
-Collects (or reuses) a Brownian-motion dataset through the env + RMPflow stack, trains the
-beta-VAE (paper Appendix A.1) and writes into ``outputs/vae/<settings key>/``::
+Collects (or reuses) a Brownian-motion dataset through the env + RMPflow stack into
+``outputs/vae/data_<px>px_<dataset key>/`` (shared by all VAEs trained on the same images; a
+``dataset/`` folder inside the VAE's own folder, as older versions wrote, is used when present),
+trains the beta-VAE (paper Appendix A.1, plus the options of ``conf/vision/vae.yaml``) and writes
+into ``outputs/vae/<settings key>/``::
 
-    dataset/  vae.pt  reconstructions.png  traversal.png  metrics.json
+    vae.pt  reconstructions.png  traversal.png  metrics.json
 
 ``metrics.json`` holds the reconstruction error, KL per latent dimension and the held-out linear
 probe's R^2 from z to obstacle and goal positions (images the VAE never trained on).
@@ -11,7 +14,10 @@ probe's R^2 from z to obstacle and goal positions (images the VAE never trained 
 
 from __future__ import annotations
 
+import fcntl
 import json
+import os
+import shutil
 import time
 from pathlib import Path
 
@@ -28,9 +34,12 @@ def pretrain(
     *,
     out_dir: Path,
     settings: dict,
+    data_dir: Path | None = None,
     progress: bool = True,
     seed: int = 0,
 ) -> dict:
+    """Collect or reuse the dataset (``data_dir``; default ``out_dir/dataset``), train, probe,
+    write the checkpoint, figures and ``metrics.json`` into ``out_dir``; returns the metrics."""
     from rmpl.vision.collect import collect_brownian
     from rmpl.vision.dataset import load_dataset, save_dataset
     from rmpl.vision.figures import reconstruction_grid, traversal_grid
@@ -41,25 +50,39 @@ def pretrain(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
-    data_dir = out_dir / "dataset"
-    if data_dir.exists():
-        data = load_dataset(data_dir)
-        print(f"[rmpl.pretrain] reusing dataset {data_dir} ({data.batch_size[0]} images)")
-    else:
-        data = collect_brownian(
-            task, rmp=rmp, size=vision["dataset_size"], episode_length=vision["episode_length"],
-            seed=seed, theta=vision["ou_theta"], sigma=vision["ou_sigma"], progress=progress,
-        )  # fmt: skip
-        save_dataset(data, data_dir)
+    if (out_dir / "dataset").exists() or data_dir is None:
+        data_dir = out_dir / "dataset"
+    data_dir = Path(data_dir)
+    data_dir.parent.mkdir(parents=True, exist_ok=True)
+    with (data_dir.parent / f".{data_dir.name}.lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # one collection per dataset, even across VAE settings
+        if data_dir.exists():
+            data = load_dataset(data_dir)
+            print(f"[rmpl.pretrain] reusing dataset {data_dir} ({data.batch_size[0]} images)")
+        else:
+            data = collect_brownian(
+                task, rmp=rmp, size=vision["dataset_size"], episode_length=vision["episode_length"],
+                seed=seed, theta=vision["ou_theta"], sigma=vision["ou_sigma"], progress=progress,
+            )  # fmt: skip
+            tmp = data_dir.with_name(data_dir.name + ".tmp")
+            shutil.rmtree(tmp, ignore_errors=True)
+            save_dataset(data, tmp)
+            os.replace(tmp, data_dir)  # a crash never leaves half a dataset under the final name
+            data = load_dataset(data_dir)
     t_collect = time.time() - t0
     model, hist = train_vae(
         data["pixels"].contiguous(), latent_dim=vision["latent_dim"], beta_max=vision["beta_max"],
         anneal_steps=vision["anneal_steps"], epochs=vision["epochs"], batch_size=vision["batch_size"],
         lr=vision["lr"], seed=seed, progress=progress,
+        recon_weight=vision.get("recon_weight", "none"),
+        weight_scale=float(vision.get("weight_scale", 0.0)),
+        weight_threshold=float(vision.get("weight_threshold", 0.1)),
+        free_bits=float(vision.get("free_bits", 0.0)),
+        num_threads=vision.get("num_threads", 2),
     )  # fmt: skip
     t_train = time.time() - t0 - t_collect
     metrics = probe_vae(model, data, hist["train_idx"], hist["val_idx"])
-    metrics.update(collect_s=t_collect, train_s=t_train, settings=settings)
+    metrics.update(collect_s=t_collect, train_s=t_train, settings=settings, dataset=str(data_dir))
     save_vae(
         out_dir / "vae.pt",
         model,
@@ -73,8 +96,10 @@ def pretrain(
     traversal_grid(model, val[0], out_dir / "traversal.png", kl_per_dim=metrics.get("kl_per_dim"))
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, default=float))
     print(
-        f"[rmpl.pretrain] {out_dir}: R^2 obstacle {metrics.get('r2/obstacles_pos', float('nan')):.3f}, "
-        f"goal {metrics.get('r2/goal_pos', float('nan')):.3f}; collect {t_collect:.0f}s, train {t_train:.0f}s"
+        f"[rmpl.pretrain] {out_dir}: R^2 goal {metrics.get('r2/goal_pos', float('nan')):.3f}, "
+        f"obstacle (single-obstacle images) {metrics.get('r2/obstacle_single', float('nan')):.3f}, "
+        f"obstacle slots {metrics.get('r2/obstacles_pos', float('nan')):.3f}; "
+        f"collect {t_collect:.0f}s, train {t_train:.0f}s"
     )
     return metrics
 
@@ -82,15 +107,15 @@ def pretrain(
 def pretrain_from_config(cfg: DictConfig, out_dir: Path) -> dict:
     """``rmpl.pretrain``'s task: the VAE for ``cfg``'s env and vision settings, into the cache."""
     from rmpl.stack import task_config
-    from rmpl.vision.cache import cache_dir, vae_settings
+    from rmpl.vision.cache import cache_dir, dataset_dir, vae_settings
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(int(cfg.vision.get("num_threads", 2)))
     task = task_config(to_container(cfg.env), pixels=True)
     vision = to_container(cfg.vision)
     settings = vae_settings(task, vision, seed=int(cfg.seed))
     return pretrain(
         task, to_container(cfg.rmp), vision, out_dir=cache_dir(settings), settings=settings,
-        seed=int(cfg.seed), progress=bool(cfg.trainer.progress),
+        data_dir=dataset_dir(settings), seed=int(cfg.seed), progress=bool(cfg.trainer.progress),
     )  # fmt: skip
 
 

@@ -2,8 +2,12 @@
 freshly pretrained one (never a silent random encoder).
 
 The cache key hashes everything that changes what the encoder sees or produces: image size,
-camera, obstacle shapes, latent size, beta, dataset size and episode length. Cached VAEs live in
-``outputs/vae/<key>/`` next to their dataset, figures and metrics (``rmpl.pretrain`` writes them).
+camera, obstacle shapes, the dataset (size, episode length, OU noise, seed) and every training
+setting (latent size, beta and its warm-up, epochs, batch size, learning rate, the reconstruction
+weighting and free bits). Cached VAEs live in ``outputs/vae/<key>/`` with their figures and
+metrics (``rmpl.pretrain`` writes them). The dataset has a key of its own (only the settings that
+change the images: :data:`DATASET_KEYS`), so VAEs trained with different settings on the same
+images share one collection in ``outputs/vae/data_<px>px_<key>/``.
 """
 
 from __future__ import annotations
@@ -16,6 +20,20 @@ from rmpl.env import TaskConfig
 from rmpl.env.scene import Arena
 
 VAE_ROOT = Path("outputs") / "vae"
+
+# the settings that change the collected images (the rest only change the training)
+DATASET_KEYS = (
+    "image_size", "camera", "obstacle_shapes", "dataset_size", "episode_length",
+    "ou_theta", "ou_sigma", "seed",
+)  # fmt: skip
+# the defaults of settings added after VAEs were cached: a vision config without them (an older
+# run's config.yaml) means the old behaviour
+TRAIN_DEFAULTS = {
+    "recon_weight": "none",
+    "weight_scale": 0.0,
+    "weight_threshold": 0.1,
+    "free_bits": 0.0,
+}
 
 
 def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
@@ -32,11 +50,17 @@ def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
         "beta_max",
         "anneal_steps",
         "epochs",
+        "batch_size",
+        "lr",
         "dataset_size",
         "episode_length",
         "ou_theta",
         "ou_sigma",
     )
+    vision = {**TRAIN_DEFAULTS, **vision}
+    if vision["recon_weight"] in (None, "none") or float(vision["weight_scale"]) == 0:
+        # all of these are the plain loss: one key
+        vision.update(recon_weight="none", weight_scale=0.0, weight_threshold=0.1)
     return {
         "image_size": task.image_size,
         "camera": {
@@ -46,13 +70,23 @@ def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
         },
         "obstacle_shapes": sorted(set(task.obstacle_shapes)),
         **{k: vision[k] for k in keep},
+        **{k: vision[k] for k in TRAIN_DEFAULTS},
         "seed": seed,
     }
 
 
+def _key(settings: dict) -> str:
+    return hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+
+
 def cache_dir(settings: dict, root: Path = VAE_ROOT) -> Path:
-    key = hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
-    return root / f"vae_{settings['image_size']}px_z{settings['latent_dim']}_{key}"
+    return root / f"vae_{settings['image_size']}px_z{settings['latent_dim']}_{_key(settings)}"
+
+
+def dataset_dir(settings: dict, root: Path = VAE_ROOT) -> Path:
+    """The collected images for ``settings`` (shared by every VAE trained on the same images)."""
+    data = {k: settings[k] for k in DATASET_KEYS}
+    return root / f"data_{settings['image_size']}px_{_key(data)}"
 
 
 def resolve_vae(cfg, task: TaskConfig):
@@ -92,12 +126,13 @@ def resolve_vae(cfg, task: TaskConfig):
 
             progress = bool(cfg.trainer.progress)
             pretrain(
-                task, to_container(cfg.rmp), vision, out_dir=d, settings=settings, progress=progress
-            )
+                task, to_container(cfg.rmp), vision, out_dir=d, settings=settings,
+                data_dir=dataset_dir(settings), progress=progress,
+            )  # fmt: skip
     vae, meta = load_vae(
         ckpt, expect_image_size=task.image_size, expect_latent_dim=vision["latent_dim"]
     )
     return vae, {"source": "pretrained", "path": str(ckpt), "settings": settings}
 
 
-__all__ = ["cache_dir", "resolve_vae", "vae_settings"]
+__all__ = ["cache_dir", "dataset_dir", "resolve_vae", "vae_settings"]

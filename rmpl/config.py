@@ -4,19 +4,28 @@
   like ``-m seed=range(A,B+1)``; it composes with other sweeps (``experiment=a,b seed=0..4``).
 * Bad input (a malformed range, an unknown experiment, an impossible setting) ends the program
   with one line on stderr naming the setting and exit code 2 (:func:`fail`).
-* :func:`run_entry` wraps a Hydra main so that those errors never print a traceback.
+* :func:`run_entry` wraps a Hydra main so that those errors never print a traceback; a sweep
+  checks the env settings of all its jobs before it launches any (:func:`precheck_sweep`), so a
+  bad one fails the same way under every launcher (joblib, submitit_local, submitit_slurm).
 """
 
 from __future__ import annotations
 
 import re
 import sys
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 
 from omegaconf import OmegaConf
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+
+# conf/hydra/launcher/submitit_{local,slurm}.yaml keep the plugin's names (hydra/launcher=
+# submitit_slurm) with rmpl's resources; Hydra checks such a file against the plugin's schema of
+# the same name and warns that this is deprecated. Module level: submitit jobs import this module
+# (the pickled entry point refers to it) before they compose their config.
+warnings.filterwarnings("ignore", message=r"\s*'hydra/launcher/submitit_\w+' is validated")
 _RANGE = re.compile(r"^(?P<key>[\w.]+)=(?P<a>[^.=,]*)\.\.(?P<b>[^.=,]*)$")
 
 
@@ -97,13 +106,56 @@ def run_entry(hydra_main: Callable[[], object], job_name: str | None = None) -> 
         check_experiment_names(argv)
     except UsageError as e:
         fail(str(e))
+    precheck_sweep(argv)
     if job_name and not any(a.startswith("hydra.job.name=") for a in argv):
-        argv.append(f"hydra.job.name={job_name}")
+        argv = with_override(argv, f"hydra.job.name={job_name}")
     sys.argv = [sys.argv[0], *argv]
     try:
         hydra_main()
     except UsageError as e:
         fail(str(e))
+
+
+def precheck_sweep(argv: list[str]) -> None:
+    """A sweep stops on an impossible env setting of any of its jobs before it launches one
+    (one line, exit 2), whatever the launcher: a SLURM array is not queued to fail job by job.
+
+    Only what Hydra can compose is checked (the env config of every job, as
+    :func:`rmpl.stack.task_config` builds it); anything else is left to Hydra and to the jobs.
+    """
+    if not any(a in ("-m", "--multirun") for a in argv):
+        return
+    overrides = [a for a in argv if "=" in a and not a.startswith(("-", "hydra.", "hydra/"))]
+    try:
+        from hydra import compose, initialize_config_dir
+        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+        from hydra.core.override_parser.overrides_parser import OverridesParser
+
+        parsed = OverridesParser.create().parse_overrides(overrides)
+        jobs = BasicSweeper.split_arguments(parsed, max_batch_size=None)[0]
+        envs = {}
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            for job in jobs:
+                env = to_container(compose("config", overrides=list(job)).env)
+                envs.setdefault(repr(sorted(env.items())), env)
+    except Exception:  # noqa: BLE001 - Hydra reports what it cannot parse or compose itself
+        return
+    from rmpl.stack import task_config
+
+    try:
+        for env in envs.values():
+            task_config(env, pixels=False)
+    except bad_input() as e:
+        fail(str(e))
+
+
+def with_override(argv: list[str], override: str) -> list[str]:
+    """``argv`` with ``override`` placed after the last override (``key=value``), so that Hydra's
+    argument parser keeps the overrides together whatever flags come after them (``-m``)."""
+    last = max((i for i, a in enumerate(argv) if "=" in a and not a.startswith("-")), default=None)
+    if last is None:
+        return [*argv, override]
+    return [*argv[: last + 1], override, *argv[last + 1 :]]
 
 
 def hydra_app(task: Callable, name: str) -> Callable[[], None]:

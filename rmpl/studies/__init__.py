@@ -1,0 +1,1 @@
+"""Study scripts behind the tables in docs/learning.md (each prints the command it ran)."""

@@ -73,9 +73,13 @@ def expand_ranges(argv: list[str]) -> list[str]:
 def _is_sweep_value(v: str) -> bool:
     if v.startswith(("range(", "choice(", "glob(")):
         return True
-    depth = 0
+    depth, quote = 0, None
     for ch in v:
-        if ch in "[({":
+        if quote:  # a quoted value ('a,b' or "a,b") is one value, commas and all
+            quote = None if ch == quote else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "[({":
             depth += 1
         elif ch in "])}":
             depth -= 1

@@ -238,3 +238,15 @@ def test_flags_after_the_overrides_keep_working():
         ROOT,
     )  # fmt: skip
     assert p.returncode == 0 and "mem_gb: 8" in out and "UserWarning" not in out, out
+
+
+def test_a_quoted_value_with_commas_is_not_a_sweep():
+    """Job folders are named key=value,key=value; `run="sweeps/E/a=1,seed=0"` names one of them."""
+    from rmpl.config import expand_ranges
+
+    assert expand_ranges(['run="sweeps/x/env.num_obstacles=2,seed=0"']) == [
+        'run="sweeps/x/env.num_obstacles=2,seed=0"'
+    ]
+    assert expand_ranges(["run='a,b'", "seed=1"]) == ["run='a,b'", "seed=1"]
+    assert expand_ranges(["seed=1,2"])[0] == "-m"
+    assert expand_ranges(["env.obstacle_speed=[0.02,0.08]"]) == ["env.obstacle_speed=[0.02,0.08]"]

@@ -12,6 +12,8 @@ defaults:
   - _self_
   - experiment: null
   - debug: none
+  # sweeps run through joblib, one job per core (hydra.launcher.n_jobs=N to change); or
+  # hydra/launcher=submitit_local | submitit_slurm (conf/hydra/launcher/, docs/scaling.md)
   - override hydra/launcher: joblib
 
 name: default          # experiment name; every experiment file sets it

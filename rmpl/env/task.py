@@ -161,7 +161,7 @@ class ReachAvoid(composer.Task):
     """Goal reaching among true obstacles with a Panda, acceleration-commanded."""
 
     A_BRAKE = 15.0  # rad/s^2: the reference decelerates to rest at a joint limit
-    RANDOM_WALK_TURN = 1.0  # rad/sqrt(s): heading diffusion of obstacle_motion=random_walk
+    RANDOM_WALK_TURN = 1.0  # 1/sqrt(s): heading noise of obstacle_motion=random_walk
 
     def __init__(self, cfg: TaskConfig):
         validate(cfg)
@@ -511,12 +511,13 @@ class ReachAvoid(composer.Task):
     def _move_obstacles(self, physics, rs):
         """Advance every active obstacle by ``v dt`` (``obstacle_motion`` linear | random_walk).
 
-        The speed ``|v|`` is fixed per episode. ``random_walk`` turns the direction by a random
-        rotation of std ``RANDOM_WALK_TURN * sqrt(dt)`` rad per step (a random walk of the heading
-        on the sphere). The centre stays in the workspace box (``workspace_low/high``, and the
-        obstacle above the floor): a velocity component that would leave it is reversed
-        (a bounce), so every step moves by exactly ``|v| dt``. The body moves in MuJoCo (the next
-        physics step collides with it, the camera sees it) and in the privileged ``obstacles``.
+        The speed ``|v|`` is fixed per episode. ``random_walk`` adds Gaussian noise of std
+        ``RANDOM_WALK_TURN * sqrt(dt) * |v|`` per axis to ``v`` and rescales it to ``|v|`` (a random
+        walk of the heading: about 0.3 rad per step at dt = 0.05 s). The centre stays in the
+        workspace box (``workspace_low/high``, and the obstacle above the floor): a velocity
+        component that would leave it is reversed (a bounce), so every step moves by exactly
+        ``|v| dt``. The body moves in MuJoCo (the next physics step collides with it, the camera
+        sees it) and in the privileged ``obstacles``.
         """
         dt = self.cfg.control_dt
         lo0, hi0 = np.asarray(self.cfg.workspace_low), np.asarray(self.cfg.workspace_high)

@@ -7,7 +7,7 @@ _target_: hydra_plugins.hydra_submitit_launcher.submitit_launcher.LocalLauncher
 submitit_folder: ${hydra.sweep.dir}/.submitit/%j
 timeout_min: 2880          # a full run takes hours; a job past this is signalled and requeued
 cpus_per_task: 1           # informational for local jobs (threads=1: one core per job)
-gpus_per_node: null        # device=cuda: 1 (the job sees CUDA_VISIBLE_DEVICES from submitit)
+gpus_per_node: null        # null: jobs see no GPU (CUDA_VISIBLE_DEVICES=''); device=cuda needs 1
 tasks_per_node: 1
 mem_gb: null
 nodes: 1

@@ -271,7 +271,7 @@ def test_static_policy_is_evaluated_on_moving_obstacles(tmp_path, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     fast = ["debug=smoke", "trainer.progress=false", "trainer.record_every=0",
-            "trainer.record_eval=false", "trainer.total_steps=120", "env.horizon=30"]  # fmt: skip
+            "trainer.record_eval=false", "env.horizon=30"]  # fmt: skip
     run = tmp_path / "sweeps" / "rpl_single_state" / "seed=0"
     train(_compose("experiment=rpl_single_state", *fast), run)
     cfg = _compose("experiment=eval_static_on_dynamic_state", "debug=smoke", "env.horizon=30")

@@ -438,6 +438,25 @@ def _truncate_logs(run_dir: Path, episode: int, step: int) -> None:
                 if keep(r):
                     rows.append(line)
             f.write_text("".join(r + "\n" for r in rows))
+    # TorchRL's CSV logger: one "step,value" row per call
+    for f in (run_dir / "logs").rglob("*.csv"):
+        rows = []
+        for line in f.read_text().splitlines():
+            try:
+                if float(line.split(",", 1)[0]) <= step:
+                    rows.append(line)
+            except ValueError:
+                rows.append(line)  # a header, if any
+        f.write_text("".join(r + "\n" for r in rows))
+
+
+def _clear_logs(run_dir: Path) -> None:
+    """A fresh start (no checkpoint): drop what a run killed before its first checkpoint wrote."""
+    import shutil
+
+    for name in ("episodes.jsonl", "evals.jsonl"):
+        (run_dir / name).unlink(missing_ok=True)
+    shutil.rmtree(run_dir / "logs", ignore_errors=True)
 
 
 def _log_episode(logger, rec: dict, step: int) -> None:
@@ -478,6 +497,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         tr.restore(resume)
         _truncate_logs(run_dir, tr.episode, tr.step)
         print(f"[rmpl.train] resumed {run_dir} at step {tr.step}, episode {tr.episode}")
+    else:
+        _clear_logs(run_dir)
     logger = get_logger("csv", logger_name=str(run_dir), experiment_name="logs")
     if cfg.logger.backend == "tensorboard":
         try:
@@ -507,6 +528,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     ep_file = (run_dir / "episodes.jsonl").open("a")
     ev_file = (run_dir / "evals.jsonl").open("a")
     a_spec = tr.env.action_spec
+    saved_at = -1
     # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
     # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
     label_online = bool(T.get("label_online", False)) and tr.bc
@@ -594,11 +616,14 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
                 save_checkpoint(run_dir, tr.state(), None, name="best.pt")
         if tr.episode % T.checkpoint_every == 0 or tr.step >= total:
             save_checkpoint(run_dir, tr.state(), tr.replay)
+            saved_at = tr.step
             stop = os.environ.get("RMPL_KILL_AFTER_CHECKPOINT_EPISODE")  # tests: simulate a kill
             if stop is not None and tr.episode >= int(stop) and tr.step < total:
                 raise SystemExit(
                     f"[rmpl.train] killed after the checkpoint at episode {tr.episode}"
                 )
+    if saved_at != tr.step:  # the budget ran out before the loop (demonstrations used it all)
+        save_checkpoint(run_dir, tr.state(), tr.replay)
     bar.close()
     ep_file.close()
     ev_file.close()

@@ -125,11 +125,6 @@ def test_killed_submitit_sweep_resumes_exactly(joblib_sweep, tmp_path):
 
 
 @pytest.mark.slow  # the joblib_sweep fixture (two real jobs)
-@pytest.mark.xfail(
-    strict=True,
-    reason="rmpl/train.py appends to the episodes.jsonl/evals.jsonl that a run killed before its "
-    "first checkpoint left behind (it truncates them only when it resumes from a checkpoint)",
-)
 def test_a_job_killed_before_its_first_checkpoint_restarts_clean(joblib_sweep, tmp_path):
     """A sweep job killed after its first episode but before its first checkpoint: rerun, it
     starts over and must end as the uninterrupted job did (in process: same config as SWEEP)."""

@@ -85,8 +85,13 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path, monkeypatch):
     k = load_checkpoint(tmp_path / "killed" / "checkpoint.pt")
     assert 0 < k["step"] < 160
     monkeypatch.delenv("RMPL_KILL_AFTER_CHECKPOINT_EPISODE")
+    # what a kill between two checkpoints leaves behind: records past the checkpoint
+    ret = Path("logs/scalars/episode/return.csv")
+    with (tmp_path / "killed" / ret).open("a") as f:
+        f.write(f"{k['step'] + 7},-1.0\n")
     train(_cfg(), tmp_path / "killed")  # the same command again: resumes
     assert _episodes(tmp_path / "killed") == _episodes(tmp_path / "straight")
+    assert (tmp_path / "killed" / ret).read_text() == (tmp_path / "straight" / ret).read_text()
     a = load_checkpoint(tmp_path / "straight" / "checkpoint.pt")
     b = load_checkpoint(tmp_path / "killed" / "checkpoint.pt")
     assert a["step"] == b["step"] and all(
@@ -187,3 +192,10 @@ def test_online_labels_mark_every_rl_transition_as_a_demonstration(tmp_path):
     # the labels are the oracle's residual, not the executed (noisy) action
     assert not torch.allclose(data["demo_action"], data["action"])
     assert data["demo_action"].abs().max() <= 1.0
+
+
+def test_a_budget_spent_on_demonstrations_still_leaves_a_checkpoint(tmp_path):
+    cfg = _cfg("trainer.demo_steps=80", "trainer.total_steps=20", experiment="rpl_single_state")
+    summary = train(cfg, tmp_path)
+    s = load_checkpoint(tmp_path / "checkpoint.pt")
+    assert s["step"] == summary["step"] >= 80 and s["replay_dir"]

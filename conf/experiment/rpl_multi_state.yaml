@@ -12,5 +12,6 @@ env:
 rmp:
   baseline: true
   action_scale: 1.0
+  baseline_near_boost: 10.0  # near-goal metric boost (docs/learning.md; paper: 0)
 trainer:
   total_steps: 400000

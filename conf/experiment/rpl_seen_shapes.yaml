@@ -12,3 +12,4 @@ env:
 rmp:
   baseline: true
   action_scale: 1.0
+  baseline_near_boost: 10.0  # near-goal metric boost (docs/learning.md; paper: 0)

@@ -1,9 +1,20 @@
 latent_dim: 16
 beta_max: 1.0
 anneal_steps: 1000         # Bowman-style KL warm-up (linear) from 0 to beta_max, in updates
-epochs: 15
+epochs: 10
 batch_size: 128
 lr: 1.0e-3
+# Reconstruction weighting (not in the paper; rmpl.vision.vae.pixel_weights): the goal and the
+# obstacles are 10-60 of 4096 pixels, and a plain per-pixel loss leaves them out of z (held-out
+# probe R^2 0.05). w = 1 + weight_scale on pixels whose colour saturation (max - min channel)
+# exceeds weight_threshold (goal and obstacles; the arm is white, the floor grey), 1 elsewhere.
+# recon_weight: none | saturation | background (|x - per-pixel median image| > threshold).
+# The paper's loss: vision.recon_weight=none.
+recon_weight: saturation
+weight_scale: 20.0
+weight_threshold: 0.2
+free_bits: 0.0             # nats per latent dimension (Kingma et al. 2016); 0: the plain KL
+num_threads: 2             # torch threads for training (not in the cache key); 1 on a busy machine
 dataset_size: 30000        # images
 episode_length: 20         # short Brownian episodes: many scenes
 ou_theta: 0.15

@@ -23,7 +23,7 @@ The sampler then stores ``(|delta| + eps)^alpha``.
 
 Every ``policy_delay``-th call (TD3's delayed update) also, after the critic step::
 
-    L_pi = -mean_i Q_1(s_i, pi(s_i)) / n_Q + actor_l2 mean_ij pi_ij(s_i)^2
+    L_pi = -w_Q mean_i Q_1(s_i, pi(s_i)) / n_Q + actor_l2 mean_ij pi_ij(s_i)^2
            + bc_weight sum_i m_i mean_j (pi_ij(s_i) - a^demo_ij)^2 / max(1, sum_i m_i)
     theta' <- tau theta + (1 - tau) theta'         (actor and both critics, tau = 0.005)
 
@@ -31,7 +31,9 @@ with ``n_Q = 1`` or, with ``normalize_q``, ``n_Q = mean_i |Q_1(s_i, pi(s_i))|`` 
 TD3+BC, Fujimoto & Gu 2021), ``m_i`` the ``"is_demo"`` flag and ``a^demo`` the ``"demo_action"``
 entry (both only read when ``bc_weight > 0``). The actor loss is not importance-weighted (PER
 corrects the bias of the value target; the policy gradient is taken over the sampled states).
-The defaults ``bc_weight = actor_l2 = 0``, ``normalize_q = False`` are the paper's TD3.
+``w_Q`` (attribute ``q_weight``, default 1) lets a schedule bring the value term in gradually
+(``algo.q_weight_ramp`` in :mod:`rmpl.train`). The defaults ``bc_weight = actor_l2 = 0``,
+``normalize_q = False``, ``w_Q = 1`` are the paper's TD3.
 
 Two implementations of the same equations on the same parameter tensors: ``TD3Loss.value_loss``
 / ``actor_loss`` with autograd and TorchRL's ``SoftUpdate`` (``fast=False``, the reference), and a
@@ -305,6 +307,7 @@ class TD3Updater:
         self.bc_weight = float(bc_weight)
         self.actor_l2 = float(actor_l2)
         self.normalize_q = bool(normalize_q)
+        self.q_weight = 1.0  # w_Q (module docstring); set by a schedule, not saved
         self.priority_key = priority_key
         self.weight_key = weight_key
         self.num_updates = 0
@@ -430,7 +433,7 @@ class TD3Updater:
 
     def _actor_extras(self, batch: TensorDictBase, action: torch.Tensor, q1: torch.Tensor):
         """Actor loss from ``Q_1(s, pi(s))`` (B,) and ``pi(s)`` (B, A) (module docstring)."""
-        loss = -q1.mean()
+        loss = -self.q_weight * q1.mean()
         if self.normalize_q:
             loss = loss / q1.detach().abs().mean().clamp_min(1e-6)
         if self.actor_l2 > 0:
@@ -521,9 +524,9 @@ class TD3Updater:
     def _actor_loss_and_grads(self, batch, a, q1):
         """Value of L_pi (module docstring), dL/dq1 (B,) and the direct dL/da (B, A) or None."""
         b, n_a = a.shape
-        scale = 1.0
+        scale = self.q_weight
         if self.normalize_q:
-            scale = 1.0 / q1.abs().mean().clamp_min(1e-6)
+            scale = scale / q1.abs().mean().clamp_min(1e-6)
         loss = -q1.mean() * scale
         g_q1 = torch.full_like(q1, -1.0 / b) * scale
         g_a = None

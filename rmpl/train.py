@@ -223,6 +223,7 @@ class Trainer:
         self.nstep = NStep(a.n_step, a.gamma)
         self._pending: list[TensorDictBase] = []
         self.step = 0
+        self.rl_start = 0  # env steps taken before RL (demonstrations, DAgger)
         self.episode = 0
         self.best_success = -1.0
         self.next_eval = cfg.trainer.eval_every
@@ -232,6 +233,7 @@ class Trainer:
     def state(self) -> dict:
         return {
             "step": self.step,
+            "rl_start": self.rl_start,
             "episode": self.episode,
             "best_success": self.best_success,
             "next_eval": self.next_eval,
@@ -246,6 +248,7 @@ class Trainer:
 
     def restore(self, s: dict) -> None:
         self.step, self.episode = s["step"], s["episode"]
+        self.rl_start = s.get("rl_start", 0)
         self.best_success, self.next_eval = s["best_success"], s["next_eval"]
         self.updater.load_state_dict(s["updater"])
         self.explore.load_state_dict(s["explore"])
@@ -513,6 +516,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     if tr.step == 0 and T.demo_steps > 0 and T.demo_cap != 0:
         demo_steps = tr.run_demos(logger, bar)
         tr.step += demo_steps
+        tr.rl_start = tr.step
         tr.next_eval = tr.step + T.eval_every
         bar.update(demo_steps)
         ev = tr.evaluate()
@@ -529,6 +533,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     ev_file = (run_dir / "evals.jsonl").open("a")
     a_spec = tr.env.action_spec
     saved_at = -1
+    # algo.q_weight_ramp: env steps over which w_Q of the actor loss goes 0 -> 1 from the first
+    # RL step (tr.rl_start, after the demonstrations; checkpointed, so resume reproduces it)
+    q_ramp = int(cfg.algo.get("q_weight_ramp", 0) or 0)
     # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
     # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
     label_online = bool(T.get("label_online", False)) and tr.bc
@@ -565,6 +572,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             tr.explore.step(1)
             bar.update(1)
             if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
+                if q_ramp > 0:  # the value term of the actor loss comes in linearly
+                    tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
                 for _ in range(cfg.algo.utd):
                     losses = tr.updater.train_step(tr.replay)
                     updates += 1

@@ -322,6 +322,25 @@ def test_actor_and_targets_update_every_policy_delay(fast):
 
 
 @pytest.mark.parametrize("fast", [True, False])
+def test_q_weight_zero_leaves_only_the_bc_gradient(fast):
+    """w_Q = 0: the actor step is pure behaviour cloning, so it moves pi towards a^demo."""
+    up = build(fast=fast, lr=1e-2, policy_delay=1, bc_weight=1.0, normalize_q=True)
+    up.q_weight = 0.0
+    b = batch(seed=3, demos=True)
+    lm = up.loss
+    with torch.no_grad(), lm.actor_network_params.to_module(lm.actor_network):
+        before = lm.actor_network(b.select("observation").clone())["action"]
+    out = up.update(b.clone())
+    with torch.no_grad(), lm.actor_network_params.to_module(lm.actor_network):
+        after = lm.actor_network(b.select("observation").clone())["action"]
+    m = b["is_demo"].reshape(-1)
+    err = lambda a: (a - b["demo_action"])[m].pow(2).mean().item()  # noqa: E731
+    assert err(after) < err(before)
+    bc = (before - b["demo_action"]).pow(2).mean(-1)[m].mean().item()
+    assert abs(out["loss_actor"] - bc) < 1e-5  # no -Q term in the loss value
+
+
+@pytest.mark.parametrize("fast", [True, False])
 def test_critic_warmup_freezes_the_actor_but_not_the_targets(fast):
     up = build(fast=fast, lr=1e-2, policy_delay=2)
     lm = up.loss

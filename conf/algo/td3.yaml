@@ -22,3 +22,4 @@ utd: 1                     # gradient updates per env step
 bc_weight: 0.0             # behaviour-cloning term towards demonstration actions
 actor_l2: 0.0              # mean(a^2) penalty in the actor loss
 normalize_q: false         # actor loss -Q / mean|Q|
+q_weight_ramp: 0           # env steps over which the actor's -Q term ramps in from 0 (0: off)

@@ -270,7 +270,7 @@ class Trainer:
             self._pending = []
 
     def run_demos(self, logger, bar) -> None:
-        """Seed the replay with noisy heuristic episodes (trainer.demo_steps) and BC-pretrain.
+        """Seed the replay with noisy demonstrator episodes (trainer.demo_steps) and BC-pretrain.
 
         With ``trainer.dagger_rounds = R > 0``, R rounds of DAgger follow (Ross et al. 2011):
         the cloned actor (plus noise 0.1) acts for ``trainer.dagger_steps`` steps (default

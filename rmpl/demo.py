@@ -5,7 +5,8 @@ The learner's tree (baseline + reactive + joint limits) is affine in the residua
     qdd(a) = qdd(0) + K a,     K[:, i] = qdd(e_i) - qdd(0)
 
 (the reactive leaf's force ``-M_r action_scale a`` enters the resolve linearly). The oracle tree
-(the same leaves plus the analytic collision leaf, :mod:`rmpl.rmp.collision`, zero residual)
+(the same leaves plus the analytic collision leaf, :mod:`rmpl.rmp.collision`, zero residual,
+and always the goal attractor, also when the learner's tree has none: Vanilla Learning)
 gives ``qdd_o``. The demonstration is the residual that makes the learner's tree reproduce it::
 
     a* = clip(argmin_a ||qdd(0) + K a - qdd_o||, -1, 1)  = clip(K^+ (qdd_o - qdd(0)), -1, 1)
@@ -33,7 +34,9 @@ class OracleResidual(TensorDictModuleBase):
         self.out_keys = ["action"]
         kw = {k: v for k, v in rmp.items() if k != "ctrl_cost"}
         self.learner = make_rmpflow(**{**kw, "collision": False})
-        self.oracle = make_rmpflow(**{**kw, "collision": True})
+        # the teacher always has the goal attractor: for VL (baseline off in the learner's
+        # tree) the residual must then carry the whole reaching motion
+        self.oracle = make_rmpflow(**{**kw, "collision": True, "baseline": True})
         self._eye = np.eye(7)
 
     def residual(self, q, qd, goal, obstacles) -> np.ndarray:

@@ -44,3 +44,17 @@ def test_demonstrator_avoids_where_the_baseline_collides():
     assert base["collided"]
     assert not demo["collided"] and demo["outcome"] == "success"
     env.close()
+
+
+def test_vanilla_learning_demonstrator_reaches_the_goal_without_a_baseline():
+    """VL's tree has no goal attractor: the teacher (which always has one) drives the residual."""
+    vl = {"baseline": False, "action_scale": 1.0}
+    task = TaskConfig(
+        num_obstacles=1, obstacle_shapes=("cuboid", "sphere", "cylinder"), pixels=False
+    )
+    env = make_stack(task, rmp=vl, obs_kind="state", relative=True, seed=0)
+    demo = OracleResidual(vl)
+    assert demo.oracle.baseline and not demo.learner.baseline
+    r = run_episode(env, demo, 1_000_002, geometry=False)
+    assert not r["collided"] and r["outcome"] == "success"
+    env.close()

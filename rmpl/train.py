@@ -340,7 +340,7 @@ class Trainer:
             td = self.env.reset()
             while True:
                 with torch.no_grad():
-                    label = demo(td.clone())["action"]
+                    label = demo(td.select(*demo.in_keys))["action"]
                     act = label if actor is None else actor(td.clone())["action"]
                 td["action"] = (act + noise * torch.randn_like(act)).clamp(-1, 1)
                 td = self.env.step(td)
@@ -555,7 +555,11 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         q_start = None
         while True:
             with torch.no_grad():
-                label = tr.demonstrator()(td.clone())["action"] if label_online else None
+                label = (
+                    tr.demonstrator()(td.select(*tr.demonstrator().in_keys))["action"]
+                    if label_online
+                    else None
+                )
                 if tr.step < T.warmup_steps:
                     td["action"] = a_spec.rand()
                 else:

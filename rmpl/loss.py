@@ -40,7 +40,8 @@ Two implementations of the same equations on the same parameter tensors: ``TD3Lo
 fast path (default) with the forward and backward of the two MLPs written out -- the twin critic as
 batched matrix products over a leading dimension of 2 (``torch.baddbmm``), the actor term through
 ``Q_1`` only, no autograd graph, the fused Adam kernel without ``Optimizer.step``'s bookkeeping
-and ``torch._foreach_lerp_`` Polyak averaging. The tests check that both give the same losses,
+and ``torch._foreach_lerp_`` Polyak averaging; weight gradients are written in place into ``.grad``
+buffers allocated once (``out=``), and the twin's shared input is broadcast, not copied. The tests check that both give the same losses,
 gradients and parameters, and both against TD3 computed by hand.
 
 The GEMMs of the 500-wide critic layers are most of the cost on CPU (about 2.5 of ~4.5 ms at batch
@@ -162,14 +163,21 @@ def _mlp_forward(x, layers, act):
     return torch.addmm(b, x, w.t()), hs
 
 
-def _mlp_backward(x, layers, hs, g, dact, weights=True, in_cols=None):
-    """Given ``g = dL/d(last pre-activation)`` return ``([(dW, db)] or None, dL/dx[:, in_cols])``."""
+def _mlp_backward(x, layers, hs, g, dact, weights=True, in_cols=None, out=None):
+    """Given ``g = dL/d(last pre-activation)`` return ``([(dW, db)] or None, dL/dx[:, in_cols])``.
+
+    ``out``: [(dW, db)] buffers to write the weight gradients into (persistent ``.grad``
+    tensors: a fresh 2 MB result per product would be page-faulted in on every update)."""
     grads = [None] * len(layers)
     for i in range(len(layers) - 1, -1, -1):
         w, _ = layers[i]
         h_in = hs[i - 1] if i > 0 else x
         if weights:
-            grads[i] = (torch.mm(g.t(), h_in), g.sum(0))
+            if out is None:
+                grads[i] = (torch.mm(g.t(), h_in), g.sum(0))
+            else:
+                gw, gb = out[i]
+                grads[i] = (torch.mm(g.t(), h_in, out=gw), torch.sum(g, 0, out=gb))
         if i > 0:
             g = dact(torch.mm(g, w), hs[i - 1])
         elif in_cols is not None:
@@ -180,12 +188,13 @@ def _mlp_backward(x, layers, hs, g, dact, weights=True, in_cols=None):
 
 
 def _twin_forward(x, layers, act):
-    """K stacked critics on a shared input ``x`` (B, in): ``q`` (K, B) and hidden outputs."""
+    """K stacked critics on a shared input ``x`` (B, in): ``q`` (K, B) and hidden outputs.
+
+    Every layer is one batched product over the leading K (the shared input is broadcast, not
+    copied), so each hidden output is a contiguous (K, B, H) tensor."""
     w, b = layers[0]
-    k, n_out, n_in = w.shape
-    # one (B, in) x (in, K*out) product for the shared first-layer input
-    h = act(torch.addmm(b.reshape(-1), x, w.reshape(k * n_out, n_in).t()))
-    h = h.view(-1, k, n_out).transpose(0, 1)
+    k = w.shape[0]
+    h = act(torch.baddbmm(b.unsqueeze(1), x.expand(k, *x.shape), w.transpose(1, 2)))
     hs = [h]
     for w, b in layers[1:-1]:
         h = act(torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2)))
@@ -194,22 +203,28 @@ def _twin_forward(x, layers, act):
     return torch.baddbmm(b.unsqueeze(1), h, w.transpose(1, 2)).squeeze(-1), hs
 
 
-def _twin_backward(x, layers, hs, gq, dact):
-    """``[(dW, db)]`` of ``sum(gq * q)`` in the stacked layouts, ``gq`` (K, B)."""
-    grads = [None] * len(layers)
+def _twin_backward(x, layers, hs, gq, dact, out=None):
+    """``[(dW, db)]`` of ``sum(gq * q)`` in the stacked layouts, ``gq`` (K, B); written into the
+    ``out`` buffers [(dW, db)] when given (see :func:`_mlp_backward`)."""
+    if out is None:
+        out = [(torch.empty_like(w), torch.empty_like(b)) for w, b in layers]
     w, _ = layers[-1]  # (K, 1, H)
-    grads[-1] = (torch.bmm(gq.unsqueeze(1), hs[-1]), gq.sum(1, keepdim=True))
+    gw, gb = out[-1]
+    torch.bmm(gq.unsqueeze(1), hs[-1], out=gw)
+    torch.sum(gq, 1, keepdim=True, out=gb)
     g = gq.unsqueeze(-1) * w  # dL/dh_last, (K, B, H)
     for i in range(len(layers) - 2, 0, -1):
         gz = dact(g, hs[i])
         w, _ = layers[i]
-        grads[i] = (torch.bmm(gz.transpose(1, 2), hs[i - 1]), gz.sum(1))
+        gw, gb = out[i]
+        torch.bmm(gz.transpose(1, 2), hs[i - 1], out=gw)
+        torch.sum(gz, 1, out=gb)
         g = torch.bmm(gz, w)
     gz = dact(g, hs[0])  # (K, B, H0)
-    k, n_out, n_in = layers[0][0].shape
-    gz_flat = gz.transpose(0, 1).reshape(-1, k * n_out)
-    grads[0] = (torch.mm(gz_flat.t(), x).view(k, n_out, n_in), gz.sum(1))
-    return grads
+    gw, gb = out[0]
+    torch.bmm(gz.transpose(1, 2), x.expand(gz.shape[0], *x.shape), out=gw)
+    torch.sum(gz, 1, out=gb)
+    return out
 
 
 def _adam_step(opt: torch.optim.Optimizer) -> None:
@@ -452,7 +467,21 @@ class TD3Updater:
     @staticmethod
     def _set_grads(layers, grads) -> None:
         for (w, b), (gw, gb) in zip(layers, grads):
-            w.grad, b.grad = gw, gb
+            if w.grad is not gw:
+                w.grad = gw
+            if b.grad is not gb:
+                b.grad = gb
+
+    @staticmethod
+    def _grad_buffers(layers) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """The layers' ``.grad`` tensors, allocated once and written in place by every update."""
+        bufs = []
+        for w, b in layers:
+            for p in (w, b):
+                if p.grad is None or p.grad.shape != p.shape or not p.grad.is_contiguous():
+                    p.grad = torch.zeros_like(p, memory_format=torch.contiguous_format)
+            bufs.append((w.grad, b.grad))
+        return bufs
 
     @torch.no_grad()
     def _update_fast(self, batch: TensorDictBase, actor_step: bool) -> dict[str, float]:
@@ -492,9 +521,9 @@ class TD3Updater:
             per_sample = _DISTANCE[lm.loss_function](q, y.expand_as(q), reduction="none").sum(0)
             gq = _distance_grad(diff, lm.loss_function) * (1.0 / b if w is None else w / b)
         loss_q = per_sample.mean() if w is None else torch.dot(per_sample, w) / b
-        self._set_grads(
-            self._critic_layers, _twin_backward(x, self._critic_layers, hs, gq, self._c_dact)
-        )
+        bufs = self._grad_buffers(self._critic_layers)
+        _twin_backward(x, self._critic_layers, hs, gq, self._c_dact, out=bufs)
+        self._set_grads(self._critic_layers, bufs)
         _adam_step(self.critic_optim)
         delta = diff.abs_().amax(0)
         batch.set(self.priority_key, delta)
@@ -513,7 +542,8 @@ class TD3Updater:
             )
             g_a = g_x if g_a is None else g_a + g_x
             g_pre = torch.ops.aten.tanh_backward(g_a * self._scale, t)
-            grads, _ = _mlp_backward(obs, self._actor_layers, ahs, g_pre, self._a_dact)
+            bufs = self._grad_buffers(self._actor_layers)
+            grads, _ = _mlp_backward(obs, self._actor_layers, ahs, g_pre, self._a_dact, out=bufs)
             self._set_grads(self._actor_layers, grads)
             _adam_step(self.actor_optim)
             self._polyak()

@@ -44,7 +44,7 @@ def pretrain(
     from rmpl.vision.dataset import load_dataset, save_dataset
     from rmpl.vision.figures import reconstruction_grid, traversal_grid
     from rmpl.vision.probe import probe_vae
-    from rmpl.vision.train_vae import train_vae
+    from rmpl.vision.train_vae import scene_ids, train_vae
     from rmpl.vision.vae import save_vae
 
     out_dir = Path(out_dir)
@@ -79,6 +79,7 @@ def pretrain(
         weight_threshold=float(vision.get("weight_threshold", 0.1)),
         free_bits=float(vision.get("free_bits", 0.0)),
         num_threads=vision.get("num_threads", 2),
+        groups=scene_ids(data["goal_pos"]),  # held-out images come from held-out scenes
     )  # fmt: skip
     t_train = time.time() - t0 - t_collect
     metrics = probe_vae(model, data, hist["train_idx"], hist["val_idx"])

@@ -14,7 +14,7 @@ from rmpl.vision.dataset import load_dataset, save_dataset
 from rmpl.vision.figures import reconstruction_grid, traversal_grid
 from rmpl.vision.probe import encode_dataset, linear_probe, probe_vae, r2_score, ridge_fit
 from rmpl.vision.toy_scene import render_sphere_dataset
-from rmpl.vision.train_vae import evaluate, split_indices, train_vae
+from rmpl.vision.train_vae import evaluate, scene_ids, split_indices, train_vae
 from rmpl.vision.transform import FrozenEncoder, VAEEncoderTransform
 from rmpl.vision.vae import (
     BetaSchedule,
@@ -238,6 +238,20 @@ def test_split_is_a_partition():
     assert len(va) == 11 and len(tr) == 92
     assert sorted(torch.cat([tr, va]).tolist()) == list(range(103))
     assert torch.equal(split_indices(103, 0.1, seed=3)[1], va)
+
+
+def test_scene_split_holds_out_whole_scenes():
+    # 30 scenes of 20 images (the collection's episodes), identified by their goal
+    goals = torch.randn(30, 3).repeat_interleave(20, 0)
+    groups = scene_ids(goals)
+    assert len(torch.unique(groups)) == 30
+    tr, va = split_indices(600, 0.1, seed=1, groups=groups)
+    assert sorted(torch.cat([tr, va]).tolist()) == list(range(600))
+    assert not set(groups[tr].tolist()) & set(groups[va].tolist())  # no scene on both sides
+    assert len(va) == 60  # 3 whole scenes
+    assert not torch.equal(split_indices(600, 0.1, seed=2, groups=groups)[1], va)
+    with pytest.raises(ValueError, match="one entry per image"):
+        split_indices(600, 0.1, seed=1, groups=groups[:10])
 
 
 def test_training_reduces_loss_on_rendered_images(spheres):

@@ -72,6 +72,7 @@ def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
         **{k: vision[k] for k in keep},
         **{k: vision[k] for k in TRAIN_DEFAULTS},
         "seed": seed,
+        "split": "scene",  # held-out images come from held-out scenes (rmpl.pretrain)
     }
 
 

@@ -1,6 +1,7 @@
 """Training of the beta-VAE on collected images (Appendix A.1: Adam, lr 1e-3, batch 128).
 
-One held-out split is drawn once (``val_fraction`` of the images, seeded); the VAE never
+One held-out split is drawn once (``val_fraction`` of the images, seeded; whole scenes when
+``groups`` is given, as ``rmpl.pretrain`` does); the VAE never
 trains on it, and :func:`rmpl.vision.probe.probe_vae` evaluates on exactly those images
 (their indices are returned in ``history["val_idx"]``). Beta follows
 :class:`rmpl.vision.vae.BetaSchedule` per optimiser step.
@@ -50,15 +51,46 @@ def _num_threads(n: int | None):
         torch.set_num_threads(old)
 
 
-def split_indices(n: int, val_fraction: float, seed: int) -> tuple[torch.Tensor, torch.Tensor]:
-    """(train_idx, val_idx): a seeded random partition of range(n), val of size ceil(f n)."""
+def split_indices(
+    n: int, val_fraction: float, seed: int, groups: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """(train_idx, val_idx): a seeded partition of range(n) with about ceil(f n) held out.
+
+    ``groups`` (n,) int: the scene each image comes from. Whole scenes are held out (drawn in a
+    seeded random order until ceil(f n) images are reached), so no held-out image shares a goal
+    or an obstacle pose with a training image. ``None``: images are drawn independently.
+    """
     if not 0.0 < val_fraction < 1.0:
         raise ValueError(f"val_fraction must be in (0, 1), got {val_fraction}")
     n_val = max(1, math.ceil(val_fraction * n))
     if n - n_val < 2:
         raise ValueError(f"need at least {n_val + 2} images for a train/val split, got {n}")
-    perm = torch.randperm(n, generator=torch.Generator().manual_seed(seed))
-    return perm[n_val:].sort().values, perm[:n_val].sort().values
+    gen = torch.Generator().manual_seed(seed)
+    if groups is None:
+        perm = torch.randperm(n, generator=gen)
+        return perm[n_val:].sort().values, perm[:n_val].sort().values
+    groups = torch.as_tensor(groups).reshape(-1)
+    if len(groups) != n:
+        raise ValueError(f"groups must have one entry per image ({n}), got {len(groups)}")
+    uniq, inverse, counts = torch.unique(groups, return_inverse=True, return_counts=True)
+    if len(uniq) < 2:
+        raise ValueError("a scene-level split needs images from at least 2 scenes")
+    order = torch.randperm(len(uniq), generator=gen)
+    # hold out whole scenes in this order until n_val images; keep at least one for training
+    n_held = int(torch.searchsorted(counts[order].cumsum(0), n_val).clamp(max=len(uniq) - 2)) + 1
+    held = torch.zeros(len(uniq), dtype=torch.bool)
+    held[order[:n_held]] = True
+    is_val = held[inverse]
+    idx = torch.arange(n)
+    return idx[~is_val], idx[is_val]
+
+
+def scene_ids(goal_pos: torch.Tensor) -> torch.Tensor:
+    """(N,) int: one id per distinct goal position (each collection episode is one scene with
+    its own random goal, so equal goals mean the same scene)."""
+    _, inverse = torch.unique(torch.as_tensor(goal_pos).reshape(len(goal_pos), -1), dim=0,
+                              return_inverse=True)  # fmt: skip
+    return inverse
 
 
 @torch.no_grad()
@@ -98,6 +130,7 @@ def train_vae(
     weight_scale: float = 0.0,
     weight_threshold: float = 0.1,
     free_bits: float = 0.0,
+    groups: torch.Tensor | None = None,
 ) -> tuple[BetaVAE, dict]:
     """Train a :class:`BetaVAE` on uint8 images (N, H, W, 3), H == W a multiple of 32.
 
@@ -107,6 +140,7 @@ def train_vae(
     ``recon_weight`` / ``weight_scale`` / ``weight_threshold``: the per-pixel reconstruction
     weights of :func:`rmpl.vision.vae.pixel_weights` ("none": the paper's plain loss);
     ``free_bits``: the free-bits KL floor per dimension in nats (0: plain KL).
+    ``groups``: scene id per image; the held-out split is then whole scenes (:func:`split_indices`).
 
     Returns ``(model, history)``; the model is in eval mode on ``device``; ``history`` has
     per-epoch lists ``epoch, step, beta, train_loss, train_recon, train_kl, val_loss,
@@ -122,7 +156,7 @@ def train_vae(
     n, h, w, _ = images.shape
     if h != w:
         raise ValueError(f"images must be square, got {h}x{w}")
-    train_idx, val_idx = split_indices(n, val_fraction, seed)
+    train_idx, val_idx = split_indices(n, val_fraction, seed, groups)
     n_train = len(train_idx)
     steps_per_epoch = max(1, n_train // batch_size)  # drop the ragged last batch (BatchNorm)
     if steps is None:

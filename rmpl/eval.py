@@ -79,6 +79,17 @@ def find_checkpoints(cfg: DictConfig) -> list[Path]:
     return [d / "checkpoint.pt" for d in found]
 
 
+def grid_cell(checkpoint: Path) -> str:
+    """The sweep cell a run belongs to: its run directory's overrides without ``seed=``.
+
+    Sweep jobs live in ``sweeps/<experiment>/<override_dirname>`` (e.g.
+    ``rmp.action_scale=2,seed=3``), so runs that differ only in their seed share a cell
+    (``rmp.action_scale=2``); ``default`` when nothing but the seed was overridden."""
+    name = checkpoint.parent.name
+    items = [i for i in name.split(",") if i and not i.startswith("seed=")]
+    return ",".join(items) or "default"
+
+
 def load_learned(path: Path, device: str = "cpu"):
     """(actor, training config dict, vae) from a training checkpoint."""
     from rmpl.train import load_checkpoint
@@ -211,6 +222,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         sources = [(p, *load_learned(p)) for p in find_checkpoints(cfg)]
     else:
         sources = [(None, None, OmegaConf.to_container(cfg, resolve=True), None)]
+    cells = sorted({grid_cell(p) for p, *_ in sources if p is not None})
+    multi_cell = len(cells) > 1
     for path, state, tcfg, vae in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
         task = task_config(env_cfg, pixels=obs_kind == "vision")
@@ -237,13 +250,15 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 record_all=bool(cfg.record), video=bool(cfg.eval.video), vae=vae, tag=tag,
             )  # fmt: skip
             env.close()
+            cell = grid_cell(path) if path else None
             label = (
                 f"{cfg.policy}"
+                + (f" [{cell}]" if cell and multi_cell else "")
                 + (f" seed={tcfg['seed']}" if path else "")
                 + (f" n={n}" if n is not None else "")
             )
             groups.append({"checkpoint": str(path) if path else None, "train_seed": tcfg.get("seed"), "num_obstacles": t.num_obstacles,
-                           "label": label, "summary": summarize(per_trial), "per_trial": per_trial})  # fmt: skip
+                           "cell": cell, "label": label, "summary": summarize(per_trial), "per_trial": per_trial})  # fmt: skip
     result = {"experiment": cfg.name, "policy": cfg.policy, "eval_seed": seed, **aggregate(groups)}
     if counts != [None]:
         result["by_count"] = {
@@ -251,8 +266,15 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                      "across_seeds": aggregate([g for g in groups if g["num_obstacles"] == n])["across_seeds"]}
             for n in counts
         }  # fmt: skip
+    if cells:  # one entry per sweep cell: runs that differ only in their training seed
+        result["by_cell"] = {
+            c: {**summarize([t for g in groups if g["cell"] == c for t in g["per_trial"]]),
+                "runs": len({g["checkpoint"] for g in groups if g["cell"] == c}),
+                "across_seeds": aggregate([g for g in groups if g["cell"] == c])["across_seeds"]}
+            for c in cells
+        }  # fmt: skip
     result["per_checkpoint"] = [
-        {k: g[k] for k in ("checkpoint", "train_seed", "num_obstacles", "label", "summary")}
+        {k: g[k] for k in ("checkpoint", "train_seed", "num_obstacles", "cell", "label", "summary")}
         for g in groups
     ]
     result["per_trial"] = [{**t, "group": g["label"]} for g in groups for t in g["per_trial"]]
@@ -270,6 +292,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         "across seeds: "
         + ", ".join(f"{k} {v['mean']:.0%} ± {v['std']:.0%}" for k, v in acr.items())
     )
+    if multi_cell:
+        print(f"{len(cells)} sweep cells (runs that differ in more than the seed); ALL pools them:")
+        for c, v in result["by_cell"].items():
+            acs = v["across_seeds"]["success_rate"]
+            print(f"  [{c}] {v['runs']} run(s): success {acs['mean']:.0%} ± {acs['std']:.0%}")
     print(f"[rmpl.eval] wrote {out_dir / 'eval.json'}")
     return result
 

@@ -1,6 +1,7 @@
 """rmpl.eval end to end on a short real training run."""
 
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -9,7 +10,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from rmpl.config import UsageError
-from rmpl.eval import run_eval
+from rmpl.eval import grid_cell, run_eval
 from rmpl.train import train
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -84,3 +85,28 @@ def test_no_run_names_the_training_command(tmp_path):
     )  # fmt: skip
     assert p.returncode == 2
     assert "python -m rmpl.train experiment=rpl_seen_shapes seed=0..4" in p.stdout + p.stderr
+
+
+def test_grid_cell_drops_only_the_seed():
+    assert (
+        grid_cell(Path("sweeps/x/rmp.action_scale=2,seed=3/checkpoint.pt")) == "rmp.action_scale=2"
+    )
+    assert grid_cell(Path("sweeps/x/seed=0/checkpoint.pt")) == "default"
+    assert grid_cell(Path("sweeps/x/obs=state,seed=1,trainer.utd=2/checkpoint.pt")) == (
+        "obs=state,trainer.utd=2"
+    )
+
+
+def test_sweep_cells_are_aggregated_separately(trained, tmp_path, monkeypatch):
+    # a sweep of two cells: the default (seeds 0, 1) and action_scale=2 (seed 0)
+    root = tmp_path / "sweeps" / "rpl_single_paper_state"
+    for name in ("seed=0", "seed=1", "rmp.action_scale=2,seed=0"):
+        shutil.copytree(trained, root / name)
+    monkeypatch.chdir(tmp_path)
+    res = run_eval(_cfg("debug=smoke", "eval.trials=2", "env.horizon=30"), tmp_path / "e")
+    assert res["trials"] == 6
+    cells = res["by_cell"]
+    assert set(cells) == {"default", "rmp.action_scale=2"}
+    assert cells["default"]["runs"] == 2 and cells["default"]["trials"] == 4
+    assert cells["rmp.action_scale=2"]["runs"] == 1 and cells["rmp.action_scale=2"]["trials"] == 2
+    assert {g["cell"] for g in res["per_checkpoint"]} == set(cells)

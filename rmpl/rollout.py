@@ -49,11 +49,11 @@ class EpisodeStats:
         self.min_margin = float("inf")
 
     def start(self, td: TensorDictBase) -> None:
-        self.ee.append(td["ee_pos"].numpy().astype(np.float64))
+        self.ee.append(td["ee_pos"].cpu().numpy().astype(np.float64))
         self._geometry(td)
 
     def _geometry(self, td):
-        q = td["q"].numpy().astype(np.float64)
+        q = td["q"].cpu().numpy().astype(np.float64)
         self.min_margin = min(
             self.min_margin, float(np.min(np.minimum(q - self.lim.q_min, self.lim.q_max - q)))
         )
@@ -71,7 +71,7 @@ class EpisodeStats:
         self.abs_a += float(a.mean())
         self.sat += float((a > 0.99).float().mean())
         self.length += 1
-        self.ee.append(nxt["ee_pos"].numpy().astype(np.float64))
+        self.ee.append(nxt["ee_pos"].cpu().numpy().astype(np.float64))
         self._geometry(nxt)
         self.last = nxt
 

@@ -417,12 +417,14 @@ class EpisodeRecorder:
         import torch
 
         vae = self._vae_model()
+        dev = next(vae.parameters()).device  # the VAE may live on cuda (device=cuda)
         with torch.no_grad():
             z = _get(obs, "z")
             if z is None:
-                z = vae.encode(torch.as_tensor(_np(pix)).unsqueeze(0))[0]
+                z = vae.encode(torch.as_tensor(_np(pix)).unsqueeze(0).to(dev))[0]
             z = torch.as_tensor(_np(z), dtype=torch.float32).reshape(1, -1)
-            img = vae.decode(z)[0].permute(1, 2, 0).clamp(0, 1).mul(255).round().byte().numpy()
+            img = vae.decode(z.to(dev))[0].permute(1, 2, 0).clamp(0, 1).mul(255).round().byte()
+            img = img.cpu().numpy()
         self.rec.log("camera/reconstruction", rr.Image(img))
         self.rec.log("camera/latent", rr.BarChart(z[0].numpy()))
 

@@ -6,6 +6,7 @@ defaults:
   - rmp: rpl
   - algo: td3
   - trainer: default
+  - collector: default
   - logger: csv
   - vision: vae
   - eval: default

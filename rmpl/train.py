@@ -12,6 +12,11 @@ An explicit loop rather than a TorchRL collector: it makes checkpoints land on e
 boundaries, so a resumed run continues exactly as an uninterrupted one (RNG states, replay with
 priorities, optimisers, exploration schedule and counters are all in the checkpoint).
 
+``collector.num_envs = N > 1``: the TD3 phase runs on N envs in lock-step (a TorchRL
+``ParallelEnv`` or ``SerialEnv``, :mod:`rmpl.parallel`), N * ``algo.utd`` updates per batched
+step; demonstrations, DAgger and evaluations stay on one env. Resume then restarts the
+in-flight episodes (it is not exact as with N = 1).
+
 Run directory (``outputs/train/<name>/<overrides>`` or ``sweeps/<name>/<overrides>``)::
 
     config.yaml  episodes.jsonl  evals.jsonl  logs/ (TorchRL CSV logger)  checkpoint.pt
@@ -35,6 +40,7 @@ from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from rmpl.config import UsageError, hydra_app, to_container
+from rmpl.parallel import check_collector_config
 
 REPLAY_KEYS = [
     "observation",
@@ -75,6 +81,7 @@ def check_train_config(cfg: DictConfig) -> None:
         raise UsageError(
             f"device={cfg.device} but no CUDA device is available here; use device=cpu"
         )
+    check_collector_config(cfg)
 
 
 # --------------------------------------------------------------------------- n-step returns
@@ -479,6 +486,87 @@ def _log_episode(logger, rec: dict, step: int) -> None:
         logger.log_scalar(f"episode/{k}", float(rec["outcome"] == k), step=step)
 
 
+class _Books:
+    """What follows episode ends: records, logs, evaluations, checkpoints (both loops use it).
+
+    ``episode(result)`` writes one episode's record; ``after_episodes(first)`` then logs, and
+    evaluates / checkpoints when due; ``first`` is the episode count before the episodes just
+    recorded (a batched step of several envs may end several at once).
+    """
+
+    def __init__(self, tr: Trainer, logger, bar):
+        self.tr, self.logger, self.bar = tr, logger, bar
+        self.recent: deque[float] = deque(maxlen=20)
+        self.t0, self.s0, self.updates, self.losses = time.time(), tr.step, 0, None
+        self.ep_file = (tr.run_dir / "episodes.jsonl").open("a")
+        self.ev_file = (tr.run_dir / "evals.jsonl").open("a")
+        self.saved_at = -1
+
+    def episode(self, result: dict) -> None:
+        tr = self.tr
+        tr.episode += 1
+        self.recent.append(float(result["outcome"] == "success"))
+        self.ep_file.write(json.dumps(result) + "\n")
+        self.ep_file.flush()
+        _log_episode(self.logger, result, tr.step)
+
+    def after_episodes(self, first: int) -> None:
+        tr, logger, run_dir = self.tr, self.logger, self.tr.run_dir
+        T, total = tr.cfg.trainer, tr.cfg.trainer.total_steps
+        if tr.step > self.s0:
+            el = time.time() - self.t0
+            logger.log_scalar("perf/env_steps_per_s", (tr.step - self.s0) / el, step=tr.step)
+            logger.log_scalar("perf/updates_per_s", self.updates / el, step=tr.step)
+        if self.updates:
+            for k, v in self.losses.items():
+                logger.log_scalar(f"loss/{k}", float(v), step=tr.step)
+        logger.log_scalar("explore/sigma", float(tr.explore.sigma), step=tr.step)
+        for k, v in replay_stats(tr.replay).items():
+            logger.log_scalar(f"replay/{k}", v, step=tr.step)
+        self.bar.set_postfix(
+            ep=tr.episode,
+            succ=f"{np.mean(self.recent):.0%}",
+            best=f"{max(tr.best_success, 0):.0%}",
+        )
+        if tr.step >= tr.next_eval or tr.step >= total:
+            ev = tr.evaluate()
+            tr.next_eval += T.eval_every
+            self.ev_file.write(json.dumps(ev) + "\n")
+            self.ev_file.flush()
+            for k in (
+                "success_rate",
+                "near_goal_rate",
+                "failure_rate",
+                "collision_rate",
+                "mean_final_dist",
+            ):
+                logger.log_scalar(f"eval/{k}", float(ev[k]), step=tr.step)
+            self.bar.write(
+                f"[eval @ {tr.step}] success {ev['success_rate']:.0%} near {ev['near_goal_rate']:.0%} "
+                f"collide {ev['collision_rate']:.0%}"
+            )
+            if ev["success_rate"] > tr.best_success:
+                tr.best_success = ev["success_rate"]
+                save_checkpoint(run_dir, tr.state(), None, name="best.pt")
+        # every trainer.checkpoint_every episodes (the count may pass a multiple with N > 1 envs)
+        ce = T.checkpoint_every
+        if tr.episode // ce > first // ce or tr.step >= total:
+            save_checkpoint(run_dir, tr.state(), tr.replay)
+            self.saved_at = tr.step
+            stop = os.environ.get("RMPL_KILL_AFTER_CHECKPOINT_EPISODE")  # tests: simulate a kill
+            if stop is not None and tr.episode >= int(stop) and tr.step < total:
+                raise SystemExit(
+                    f"[rmpl.train] killed after the checkpoint at episode {tr.episode}"
+                )
+
+    def close(self) -> None:
+        if self.saved_at != self.tr.step:  # the budget ran out before the loop (demonstrations)
+            save_checkpoint(self.tr.run_dir, self.tr.state(), self.tr.replay)
+        self.bar.close()
+        self.ep_file.close()
+        self.ev_file.close()
+
+
 def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     """Train (or resume, or skip when finished) the run in ``run_dir``."""
     from torchrl.record.loggers import get_logger
@@ -526,19 +614,20 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         bar.write(
             f"[eval after BC pre-training] success {ev['success_rate']:.0%} collide {ev['collision_rate']:.0%}"
         )
-    base = base_env_of(tr.env)
-    recent: deque[float] = deque(maxlen=20)
-    t0, s0, updates = time.time(), tr.step, 0
-    ep_file = (run_dir / "episodes.jsonl").open("a")
-    ev_file = (run_dir / "evals.jsonl").open("a")
-    a_spec = tr.env.action_spec
-    saved_at = -1
+    books = _Books(tr, logger, bar)
     # algo.q_weight_ramp: env steps over which w_Q of the actor loss goes 0 -> 1 from the first
     # RL step (tr.rl_start, after the demonstrations; checkpointed, so resume reproduces it)
     q_ramp = int(cfg.algo.get("q_weight_ramp", 0) or 0)
     # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
     # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
     label_online = bool(T.get("label_online", False)) and tr.bc
+    if check_collector_config(cfg) > 1 and tr.step < total:
+        # collector.num_envs = N > 1: N envs in lock-step (rmpl/parallel.py)
+        from rmpl.parallel import run_batched
+
+        run_batched(tr, books, label_online=label_online, q_ramp=q_ramp)
+    base = base_env_of(tr.env)
+    a_spec = tr.env.action_spec
     while tr.step < total:
         td = tr.env.reset()
         stats = EpisodeStats(base, need_geometry=False)
@@ -579,8 +668,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
                 if q_ramp > 0:  # the value term of the actor loss comes in linearly
                     tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
                 for _ in range(cfg.algo.utd):
-                    losses = tr.updater.train_step(tr.replay)
-                    updates += 1
+                    books.losses = tr.updater.train_step(tr.replay)
+                    books.updates += 1
             done = bool(td["next", "done"])
             if done:
                 break
@@ -589,57 +678,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         result.update(episode=tr.episode, step=tr.step, q_start=q_start, sigma=tr.explore.sigma)
         if rec is not None:
             rec.finish(result)
-        tr.episode += 1
-        recent.append(float(result["outcome"] == "success"))
-        ep_file.write(json.dumps(result) + "\n")
-        ep_file.flush()
-        _log_episode(logger, result, tr.step)
-        if tr.step > s0:
-            el = time.time() - t0
-            logger.log_scalar("perf/env_steps_per_s", (tr.step - s0) / el, step=tr.step)
-            logger.log_scalar("perf/updates_per_s", updates / el, step=tr.step)
-        if updates:
-            for k, v in losses.items():
-                logger.log_scalar(f"loss/{k}", float(v), step=tr.step)
-        logger.log_scalar("explore/sigma", float(tr.explore.sigma), step=tr.step)
-        for k, v in replay_stats(tr.replay).items():
-            logger.log_scalar(f"replay/{k}", v, step=tr.step)
-        bar.set_postfix(
-            ep=tr.episode, succ=f"{np.mean(recent):.0%}", best=f"{max(tr.best_success, 0):.0%}"
-        )
-        if tr.step >= tr.next_eval or tr.step >= total:
-            ev = tr.evaluate()
-            tr.next_eval += T.eval_every
-            ev_file.write(json.dumps(ev) + "\n")
-            ev_file.flush()
-            for k in (
-                "success_rate",
-                "near_goal_rate",
-                "failure_rate",
-                "collision_rate",
-                "mean_final_dist",
-            ):
-                logger.log_scalar(f"eval/{k}", float(ev[k]), step=tr.step)
-            bar.write(
-                f"[eval @ {tr.step}] success {ev['success_rate']:.0%} near {ev['near_goal_rate']:.0%} "
-                f"collide {ev['collision_rate']:.0%}"
-            )
-            if ev["success_rate"] > tr.best_success:
-                tr.best_success = ev["success_rate"]
-                save_checkpoint(run_dir, tr.state(), None, name="best.pt")
-        if tr.episode % T.checkpoint_every == 0 or tr.step >= total:
-            save_checkpoint(run_dir, tr.state(), tr.replay)
-            saved_at = tr.step
-            stop = os.environ.get("RMPL_KILL_AFTER_CHECKPOINT_EPISODE")  # tests: simulate a kill
-            if stop is not None and tr.episode >= int(stop) and tr.step < total:
-                raise SystemExit(
-                    f"[rmpl.train] killed after the checkpoint at episode {tr.episode}"
-                )
-    if saved_at != tr.step:  # the budget ran out before the loop (demonstrations used it all)
-        save_checkpoint(run_dir, tr.state(), tr.replay)
-    bar.close()
-    ep_file.close()
-    ev_file.close()
+        books.episode(result)
+        books.after_episodes(tr.episode - 1)
+    books.close()
     summary = {"step": tr.step, "episode": tr.episode, "best_success": tr.best_success}
     (run_dir / "finished").write_text(json.dumps(summary))
     return summary

@@ -2,17 +2,28 @@
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 from PIL import Image
 from tensordict import TensorDict
 
 from rmpl.vision.dataset import load_dataset, save_dataset
 from rmpl.vision.figures import reconstruction_grid, traversal_grid
-from rmpl.vision.probe import encode_dataset, linear_probe, probe_vae, r2_score, ridge_fit
+from rmpl.vision.probe import (
+    encode_dataset,
+    linear_probe,
+    mlp_probe,
+    probe_vae,
+    r2_score,
+    ridge_fit,
+)
 from rmpl.vision.toy_scene import render_sphere_dataset
 from rmpl.vision.train_vae import evaluate, scene_ids, split_indices, train_vae
 from rmpl.vision.transform import FrozenEncoder, VAEEncoderTransform
@@ -28,6 +39,8 @@ from rmpl.vision.vae import (
     to_float_image,
     vae_loss,
 )
+
+CONF = str(Path(__file__).resolve().parent.parent / "conf")
 
 
 @pytest.fixture(autouse=True)
@@ -437,3 +450,34 @@ def test_cache_key_covers_training_settings_and_dataset_key_only_the_images():
             cache_dir(vae_settings(task, {**base, "weight_scale": 0.0})),
             cache_dir(vae_settings(task, plain))}  # fmt: skip
     assert len(keys) == 1
+
+
+def test_mlp_probe_reads_what_a_linear_probe_cannot():
+    g = torch.Generator().manual_seed(0)
+    z = torch.rand(3000, 4, generator=g) * 2 - 1
+    y = torch.stack([z[:, 0] ** 2, (3 * z[:, 1]).sin()], 1)  # nonlinear, zero linear signal
+    lin = linear_probe(z[:2500], y[:2500], z[2500:], y[2500:])
+    mlp = mlp_probe(z[:2500], y[:2500], z[2500:], y[2500:], steps=1500)
+    assert float(lin[0]) < 0.05  # z0^2 has no linear component on a symmetric range
+    assert float(mlp.min()) > 0.9
+    noise = torch.randn(3000, 1, generator=g)  # and it does not invent signal from noise
+    assert float(mlp_probe(z[:2500], noise[:2500], z[2500:], noise[2500:], steps=500)[0]) < 0.1
+
+
+def test_reprobe_reproduces_the_pretrain_split_and_adds_mlp_probes(tmp_path):
+    from rmpl.pretrain import pretrain
+    from rmpl.stack import task_config
+    from rmpl.vision.cache import vae_settings
+    from rmpl.vision.probe import reprobe
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("config", overrides=["debug=smoke", "vision.dataset_size=256"])
+    task = task_config(OmegaConf.to_container(cfg.env, resolve=True), pixels=True)
+    vision = {**OmegaConf.to_container(cfg.vision, resolve=True), "num_threads": 1}
+    settings = vae_settings(task, vision)
+    first = pretrain(task, OmegaConf.to_container(cfg.rmp, resolve=True), vision,
+                     out_dir=tmp_path / "vae", settings=settings, progress=False)  # fmt: skip
+    again = reprobe(tmp_path / "vae")
+    for k in ("r2/goal_pos", "n_train", "n_val", "recon_mse"):
+        assert again[k] == pytest.approx(first[k])  # the same model, the same held-out scenes
+    assert "r2_mlp/goal_pos" in json.loads((tmp_path / "vae" / "metrics.json").read_text())

@@ -9,6 +9,8 @@ Linear probe (ridge regression, closed form, on the latent means mu = E[z|o])
 Obstacle positions come with a mask (N, 3): slot s is probed only on images where it exists.
 ``r2/obstacle_single`` probes the one obstacle of the single-obstacle images (fit and scored on
 those only): the issue's target (R^2 >= 0.9), free of which slot holds which of several objects.
+``r2_mlp/*``: the same held-out R^2 through a small MLP probe (:func:`mlp_probe`), for what z
+holds nonlinearly (the target stays the linear one).
 
 KL per latent dimension (nats, held-out mean): KL_j = 1/2 (mu_j^2 + sigma_j^2 - 1) - log sigma_j;
 a dimension is "active" when its KL exceeds ``active_kl`` (0.05 nats by default).
@@ -68,6 +70,48 @@ def linear_probe(
     return r2_score(y_test, ridge_predict(w, z_test))
 
 
+def mlp_probe(
+    z_train: torch.Tensor,
+    y_train: torch.Tensor,
+    z_test: torch.Tensor,
+    y_test: torch.Tensor,
+    *,
+    hidden: int = 128,
+    steps: int = 3000,
+    batch_size: int = 256,
+    lr: float = 3e-3,
+    seed: int = 0,
+) -> torch.Tensor:
+    """Held-out R^2 per target column of a small nonlinear probe (2 x ``hidden`` ReLU MLP).
+
+    Inputs and targets are standardised with the training split's statistics; Adam on the mean
+    squared error for ``steps`` minibatch steps. Where it beats the linear probe, z holds the
+    quantity but not linearly (the policy is an MLP too, so this is what it can read)."""
+    g = torch.Generator().manual_seed(seed)
+    zm, zs = z_train.mean(0), z_train.std(0).clamp_min(1e-6)
+    ym, ys = y_train.mean(0), y_train.std(0).clamp_min(1e-6)
+    x, y = (z_train - zm) / zs, (y_train - ym) / ys
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        net = torch.nn.Sequential(
+            torch.nn.Linear(x.shape[1], hidden), torch.nn.ReLU(),
+            torch.nn.Linear(hidden, hidden), torch.nn.ReLU(),
+            torch.nn.Linear(hidden, y.shape[1]),
+        )  # fmt: skip
+    opt = torch.optim.Adam(net.parameters(), lr=lr)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
+    for _ in range(steps):
+        i = torch.randint(len(x), (min(batch_size, len(x)),), generator=g)
+        loss = (net(x[i]) - y[i]).square().mean()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+    with torch.no_grad():
+        pred = net((z_test - zm) / zs) * ys + ym
+    return r2_score(y_test, pred)
+
+
 def probe_vae(
     model: BetaVAE,
     dataset,
@@ -77,6 +121,7 @@ def probe_vae(
     lam: float = 1e-3,
     active_kl: float = 0.05,
     min_samples: int = 10,
+    mlp: bool = True,
 ) -> dict:
     """Metrics of a trained VAE on a dataset (TensorDict / dict with "pixels" and labels).
 
@@ -88,7 +133,8 @@ def probe_vae(
     ``r2/obstacles_pos/{s}`` per slot, ``r2/obstacle_single`` (and ``/{x,y,z}``: the obstacle
     of the images with exactly one, when >= ``min_samples`` held-out ones), ``kl_per_dim`` (held-out mean, nats), ``kl_total``,
     ``active_dims``, ``recon_bce`` (per image, summed over pixels), ``recon_mse`` (per pixel
-    in [0, 1] units), ``n_train``, ``n_val``.
+    in [0, 1] units), ``n_train``, ``n_val``; with ``mlp``, also ``r2_mlp/goal_pos`` and
+    ``r2_mlp/obstacle_single``: the same targets through :func:`mlp_probe` (nonlinear).
     """
     train_idx = torch.as_tensor(train_idx, dtype=torch.long)
     val_idx = torch.as_tensor(val_idx, dtype=torch.long)
@@ -107,6 +153,8 @@ def probe_vae(
         out["r2/goal_pos"] = float(r2.mean())
         for ax, v in zip("xyz", r2.tolist()):
             out[f"r2/goal_pos/{ax}"] = v
+        if mlp:
+            out["r2_mlp/goal_pos"] = float(mlp_probe(mu_tr, g[train_idx], mu_va, g[val_idx]).mean())
     if "obstacles_pos" in keys:
         obs = dataset["obstacles_pos"].float()
         mask = (
@@ -139,6 +187,9 @@ def probe_vae(
             out["r2/obstacle_single"] = float(r2.mean())
             for ax, v in zip("xyz", r2.tolist()):
                 out[f"r2/obstacle_single/{ax}"] = v
+            if mlp:
+                r2m = mlp_probe(mu_tr[mtr], pos[train_idx][mtr], mu_va[mva], pos[val_idx][mva])
+                out["r2_mlp/obstacle_single"] = float(r2m.mean())
 
     kl = kl_per_dim(mu_va, ls_va).mean(0)
     out["kl_per_dim"] = kl.tolist()
@@ -164,3 +215,51 @@ def reconstruction_error(model: BetaVAE, images: torch.Tensor, batch_size: int =
         mse += float((torch.sigmoid(logits) - x).square().sum())
     n = len(images)
     return {"recon_bce": bce / n, "recon_mse": mse / (n * images[0].numel())}
+
+
+def reprobe(vae_dir, *, val_fraction: float = 0.1) -> dict:
+    """Probe a cached VAE (``outputs/vae/<key>/``: ``vae.pt``, ``metrics.json``) again on its own
+    dataset and held-out scenes (the split ``rmpl.pretrain`` drew: seed from its settings), and
+    merge the result into its ``metrics.json``. For probes added after a VAE was trained."""
+    import json
+    from pathlib import Path
+
+    from rmpl.vision.dataset import load_dataset
+    from rmpl.vision.train_vae import scene_ids, split_indices
+    from rmpl.vision.vae import load_vae
+
+    vae_dir = Path(vae_dir)
+    model, meta = load_vae(vae_dir / "vae.pt")
+    path = vae_dir / "metrics.json"
+    old = json.loads(path.read_text()) if path.is_file() else {}
+    settings = meta.get("settings", old.get("settings", {}))
+    if settings.get("split") != "scene":
+        raise ValueError(f"{vae_dir} was trained on an image-level split; pretrain it again")
+    data = load_dataset(old["dataset"])
+    groups = scene_ids(data["goal_pos"])
+    tr, va = split_indices(len(groups), val_fraction, int(settings.get("seed", 0)), groups)
+    new = probe_vae(model, data, tr, va)
+    path.write_text(json.dumps({**old, **new}, indent=2, default=float))
+    return new
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m rmpl.vision.probe outputs/vae/<key> [...]``: :func:`reprobe` each, one line each."""
+    import argparse
+
+    p = argparse.ArgumentParser(description=reprobe.__doc__.split("\n")[0])
+    p.add_argument("vae_dirs", nargs="+")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    for d in args.vae_dirs:
+        m = reprobe(d)
+        print(
+            f"{d}: linear R^2 goal {m.get('r2/goal_pos', float('nan')):.3f} obstacle(single) "
+            f"{m.get('r2/obstacle_single', float('nan')):.3f} | MLP R^2 goal "
+            f"{m.get('r2_mlp/goal_pos', float('nan')):.3f} obstacle(single) "
+            f"{m.get('r2_mlp/obstacle_single', float('nan')):.3f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

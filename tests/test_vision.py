@@ -480,4 +480,20 @@ def test_reprobe_reproduces_the_pretrain_split_and_adds_mlp_probes(tmp_path):
     again = reprobe(tmp_path / "vae")
     for k in ("r2/goal_pos", "n_train", "n_val", "recon_mse"):
         assert again[k] == pytest.approx(first[k])  # the same model, the same held-out scenes
-    assert "r2_mlp/goal_pos" in json.loads((tmp_path / "vae" / "metrics.json").read_text())
+    saved = json.loads((tmp_path / "vae" / "metrics.json").read_text())
+    assert "r2_mlp/goal_pos" in saved and "view/goal_pos" in saved
+
+
+def test_camera_features_are_the_pinhole_projection():
+    from rmpl.vision.probe import camera_features
+
+    cam, target = (1.0, 0.0, 1.0), (0.0, 0.0, 0.0)
+    axis = torch.tensor([[-0.5, 0.0, -0.5]]) + torch.tensor(cam)  # on the optical axis
+    f = camera_features(axis, torch.tensor([0.1]), cam, target)
+    assert f[0, :2].abs().max() < 1e-6
+    assert float(f[0, 2]) == pytest.approx(0.1 / math.sqrt(0.5))
+    # 0.2 m to the camera's right (world +y when looking along -x) at the same depth: x_c/z_c
+    right = axis + torch.tensor([[0.0, 0.2, 0.0]])
+    f = camera_features(right, torch.tensor([0.1]), cam, target)
+    assert float(f[0, 0]) == pytest.approx(0.2 / math.sqrt(0.5), rel=1e-5)
+    assert abs(float(f[0, 1])) < 1e-6

@@ -115,7 +115,9 @@ class Obstacle(composer.Entity):
 
 
 class GoalMarker(composer.Entity):
-    def _build(self, radius: float = 0.035):
+    RADIUS = 0.035  # m, the red sphere the camera sees
+
+    def _build(self, radius: float = RADIUS):
         self._mjcf_root = mjcf.RootElement(model="goal")
         self.body = self._mjcf_root.worldbody.add("body", name="body", pos=(0.5, 0.0, 0.4))
         self.body.add(

@@ -217,6 +217,59 @@ def reconstruction_error(model: BetaVAE, images: torch.Tensor, batch_size: int =
     return {"recon_bce": bce / n, "recon_mse": mse / (n * images[0].numel())}
 
 
+def camera_features(pos: torch.Tensor, radius: torch.Tensor, cam_pos, cam_target) -> torch.Tensor:
+    """What a perfect reader of one pinhole image gets about a blob of ``radius`` at ``pos``:
+
+        d = pos - c;  (x_c, y_c, z_c) = (d . right, d . up, d . forward)
+        features = [x_c / z_c, y_c / z_c, radius / z_c]      (image position, apparent size)
+
+    (N, 3) each. Depth z_c itself is not in it: from one view it only shows through the
+    apparent size, which an object of unknown size leaves ambiguous."""
+    c = torch.as_tensor(cam_pos, dtype=torch.float64)
+    f = torch.as_tensor(cam_target, dtype=torch.float64) - c
+    f = f / f.norm()
+    right = torch.linalg.cross(f, torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64))
+    right = right / right.norm()
+    up = torch.linalg.cross(right, f)
+    d = pos.double() - c
+    zc = d @ f
+    return torch.stack([(d @ right) / zc, (d @ up) / zc, radius.double() / zc], -1).float()
+
+
+def view_features(dataset, train_idx, val_idx, cam_pos, cam_target, goal_radius: float) -> dict:
+    """What the objects' own pixels determine: :func:`mlp_probe` R^2 of the goal position and of
+    the single obstacle's position from their exact :func:`camera_features` (the obstacle's
+    radius is the mean of its half extents; plus its shape one-hot), on the same split.
+
+    For the goal (one fixed size) this is an upper bound on what any encoder of one image can
+    give. For the obstacle (random size) it is not: its depth along the view ray is ambiguous
+    in its own pixels, and a latent can exceed this number only through the scene's layout
+    (obstacles are placed near the start-goal segment, and the arm and goal are visible).
+    ``view/obstacle_single_with_depth`` adds the true distance to the camera (what a second
+    view or a depth image would give), a check that the features are otherwise complete."""
+    out = {}
+    tr, va = torch.as_tensor(train_idx), torch.as_tensor(val_idx)
+    g = dataset["goal_pos"].float()
+    fg = camera_features(g, torch.full((len(g),), goal_radius), cam_pos, cam_target)
+    out["view/goal_pos"] = float(mlp_probe(fg[tr], g[tr], fg[va], g[va]).mean())
+    mask = dataset["obstacle_mask"].bool()
+    one = mask.sum(1) == 1
+    pos = (dataset["obstacles_pos"].float() * mask[..., None]).sum(1)
+    rad = (dataset["obstacles_size"].float() * mask[..., None]).sum(1).mean(-1)
+    shape = (dataset["obstacles_shape"] * mask).sum(1)
+    fo = torch.cat([camera_features(pos, rad, cam_pos, cam_target),
+                    torch.nn.functional.one_hot(shape.clamp(0, 2), 3).float()], -1)  # fmt: skip
+    mtr, mva = tr[one[tr]], va[one[va]]
+    out["view/obstacle_single"] = float(mlp_probe(fo[mtr], pos[mtr], fo[mva], pos[mva]).mean())
+    c = torch.as_tensor(cam_pos, dtype=torch.float32)
+    depth = (pos - c).norm(dim=-1, keepdim=True)
+    fd = torch.cat([fo, depth], -1)
+    out["view/obstacle_single_with_depth"] = float(
+        mlp_probe(fd[mtr], pos[mtr], fd[mva], pos[mva]).mean()
+    )
+    return out
+
+
 def reprobe(vae_dir, *, val_fraction: float = 0.1) -> dict:
     """Probe a cached VAE (``outputs/vae/<key>/``: ``vae.pt``, ``metrics.json``) again on its own
     dataset and held-out scenes (the split ``rmpl.pretrain`` drew: seed from its settings), and
@@ -239,6 +292,14 @@ def reprobe(vae_dir, *, val_fraction: float = 0.1) -> dict:
     groups = scene_ids(data["goal_pos"])
     tr, va = split_indices(len(groups), val_fraction, int(settings.get("seed", 0)), groups)
     new = probe_vae(model, data, tr, va)
+    if "obstacles_size" in data.keys():
+        from rmpl.env.scene import Arena, GoalMarker
+
+        cam = settings.get("camera", {})
+        new.update(view_features(
+            data, tr, va, cam.get("pos", Arena.FRONT_CAM_POS),
+            cam.get("target", Arena.FRONT_CAM_TARGET), goal_radius=GoalMarker.RADIUS,
+        ))  # fmt: skip
     path.write_text(json.dumps({**old, **new}, indent=2, default=float))
     return new
 
@@ -257,7 +318,10 @@ def main(argv: list[str] | None = None) -> None:
             f"{d}: linear R^2 goal {m.get('r2/goal_pos', float('nan')):.3f} obstacle(single) "
             f"{m.get('r2/obstacle_single', float('nan')):.3f} | MLP R^2 goal "
             f"{m.get('r2_mlp/goal_pos', float('nan')):.3f} obstacle(single) "
-            f"{m.get('r2_mlp/obstacle_single', float('nan')):.3f}"
+            f"{m.get('r2_mlp/obstacle_single', float('nan')):.3f} | from the objects' own pixels: goal "
+            f"{m.get('view/goal_pos', float('nan')):.3f} obstacle(single) "
+            f"{m.get('view/obstacle_single', float('nan')):.3f} (with depth "
+            f"{m.get('view/obstacle_single_with_depth', float('nan')):.3f})"
         )
 
 

@@ -13,12 +13,15 @@ the value is the median over blocks of the wall time per update. Other processes
 machine's two cores, so the thread CPU time per update (``*_cpu_ms``, the time the update
 actually ran) is reported alongside; the two differ when the core was contended.
 
-``projected_sweep_A_min`` (Experiment A: 10 runs x ``steps_per_run`` steps, one update per step,
-2 cores) is only reported when the env builds and steps here. It adds measured CPU times: one
-step of the training stack (``rmpl.stack.make_stack``: env + RMPflow transform, state
-observation, no pixels, zero residual) plus the exploration policy's forward, or the base
-``rmpl.env.make_env`` step if the stack is unavailable, and one fast update. Replay writes,
-n-step bookkeeping, logging and evaluation are not counted.
+``projected_sweep_A_min`` (Experiment A as the training issue states it: RPL and VL x 5 seeds =
+10 runs x ``steps_per_run`` steps, image observations, one update per step, 2 cores; target 90
+min) adds measured CPU times: one step of the image training stack (``rmpl.stack.make_stack``:
+env + 64x64 render + RMPflow transform + the beta-VAE encoder transform, zero residual), the
+exploration policy's forward, one oracle-residual label (the recipe labels every step,
+``trainer.label_online``) and one fast update. ``projected_sweep_A_state_min``: the same with
+the privileged-state stack and without the label. Replay writes, n-step bookkeeping, logging
+and the periodic evaluations are not counted (with ``trainer.eval_every=5000`` and 20
+evaluation episodes these add up to ~0.5 extra env steps, without updates, per training step).
 """
 
 from __future__ import annotations
@@ -120,20 +123,54 @@ def env_step_ms(steps: int = 200, **overrides) -> tuple[float, float] | None:
         return None
 
 
-def stack_step_ms(steps: int = 200) -> tuple[float, float, float] | None:
+def stack_step_ms(steps: int = 200, pixels: bool = False) -> tuple[float, float, float] | None:
     """(wall ms, CPU ms) of one step of the training stack (``rmpl.stack.make_stack``: base env
-    + RMPflow transform + state observation; no pixels, zero residual) and the CPU ms of the
-    exploration policy on its observation; None if the stack is not available here."""
+    + RMPflow transform + observation; zero residual) and the CPU ms of the exploration policy
+    on its observation; None if the stack is not available here. ``pixels``: the image
+    observation of ``rpl_single`` (64x64 render + the frozen beta-VAE encoder transform, latent
+    32, untrained weights: the cost does not depend on them) instead of the privileged state."""
     try:
         from rmpl.env import TaskConfig
         from rmpl.stack import make_stack
 
+        vae = None
+        if pixels:
+            from rmpl.vision.vae import BetaVAE
+
+            vae = BetaVAE(image_size=64, latent_dim=32).eval()
         env = make_stack(
-            TaskConfig(pixels=False), rmp={"baseline": True}, obs_kind="state", relative=False
-        )
+            TaskConfig(pixels=pixels), rmp={"baseline": True}, relative=False, vae=vae,
+            obs_kind="vision" if pixels else "state",
+        )  # fmt: skip
         obs_spec = env.observation_spec["observation"]
         actor = make_actor(obs_spec, env.action_spec)
         return _step_times(env, steps, make_exploration(actor, env.action_spec))
+    except Exception:  # optional, as above
+        return None
+
+
+def label_ms(n: int = 100) -> float | None:
+    """Median CPU ms of one oracle-residual label (``rmpl.demo.OracleResidual``, the recipe's
+    ``trainer.label_online`` teacher) on states of a one-obstacle scene; None if unavailable."""
+    try:
+        from rmpl.demo import OracleResidual
+        from rmpl.env import TaskConfig
+        from rmpl.stack import make_stack
+
+        env = make_stack(TaskConfig(pixels=False), rmp={"baseline": True}, obs_kind="state",
+                         relative=False)  # fmt: skip
+        teacher = OracleResidual({"baseline": True, "action_scale": 1.0})
+        td = env.reset()
+        cpu = []
+        for _ in range(n):
+            c0 = time.thread_time_ns()
+            a = teacher(td.select(*teacher.in_keys))["action"]
+            cpu.append((time.thread_time_ns() - c0) / 1e6)
+            td["action"] = a
+            out = env.step(td)["next"]
+            td = env.reset() if bool(out["done"].any()) else out
+        env.close()
+        return statistics.median(cpu)
     except Exception:  # optional, as above
         return None
 
@@ -189,5 +226,16 @@ def run(quick: bool = False, steps_per_run: int = 100_000, obs_dim: int = 60) ->
     else:
         return out
     sweep = projected_sweep_minutes(step_ms, fast_cpu, steps_per_run=steps_per_run)
-    out["projected_sweep_A_min"] = Metric(sweep, None, "min", "max")
+    out["projected_sweep_A_state_min"] = Metric(sweep, None, "min", "max")
+    # Experiment A as the issue states it: image observations, and the recipe's teacher
+    # labelling every step (trainer.label_online); evaluations come on top (module docstring)
+    pix = stack_step_ms(n_steps, pixels=True)
+    lab = label_ms(30 if quick else 100)
+    if pix is not None:
+        out["stack_step_pixels_cpu_ms"] = Metric(pix[1], None, "ms", "max")
+        img_ms = pix[1] + pix[2] + (lab or 0.0)
+        if lab is not None:
+            out["teacher_label_cpu_ms"] = Metric(lab, None, "ms", "max")
+        sweep = projected_sweep_minutes(img_ms, fast_cpu, steps_per_run=steps_per_run)
+        out["projected_sweep_A_min"] = Metric(sweep, 90.0, "min", "max")
     return out

@@ -235,6 +235,10 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 rmp=rmp,
                 obs_kind=obs_kind,
                 relative=tcfg["obs"]["relative"],
+                # runs trained before the setting existed: the evaluation's own value
+                obstacle_padding=tcfg["obs"].get(
+                    "obstacle_padding", cfg.obs.get("obstacle_padding", "zeros")
+                ),
                 vae=vae,
                 seed=seed,
             )

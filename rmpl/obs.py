@@ -11,6 +11,12 @@
 
 ``z`` comes from the frozen beta-VAE encoder transform (:mod:`rmpl.vision.transform`). The
 vectors are concatenated by TorchRL's ``CatTensors`` into the key ``"observation"``.
+
+Empty obstacle slots (state only; ``obstacle_padding``): ``zeros`` leaves them as the env writes
+them (all features 0, active flag 0); ``repeat`` fills each empty slot with a copy of a present
+obstacle (:class:`RepeatObstaclePadding`, key ``"obstacles_padded"``): the same set of obstacles,
+so the same world, in the form a policy trained on 3 obstacles has seen (3 active slots). The
+env's ``"obstacles"`` (what the teacher and the oracle read) is never changed.
 """
 
 from __future__ import annotations
@@ -25,19 +31,57 @@ from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
 PROPRIO_KEYS = ["q", "qd", "ee_pos", "ee_vel"]
 
 
-class RelativeFeatures(Transform):
-    """Adds ``goal_rel = goal_pos - ee_pos`` (3) and ``obstacles_rel`` (3 slots x 3: p_i - x, 0 if
-    the slot is empty)."""
+def repeat_padding(obstacles: torch.Tensor) -> torch.Tensor:
+    """(..., M * F) slots [active, features...] -> the same with every empty slot replaced by a
+    present one, cycling through the present slots in order (slot j of n present: the
+    (j mod n)-th present one); rows without any obstacle stay as they are."""
+    ob = obstacles.unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
+    active = ob[..., 0] > 0.5
+    n = active.sum(-1, keepdim=True)
+    # present slots first, in their order (stable sort of "is empty")
+    order = torch.sort((~active).to(torch.int8), dim=-1, stable=True).indices
+    j = torch.arange(MAX_OBSTACLES, device=ob.device).expand_as(order)
+    src_rank = torch.where(j < n, j, j % n.clamp_min(1))
+    src = torch.gather(order, -1, src_rank)
+    src = torch.where(n > 0, src, j)  # no obstacle at all: unchanged
+    out = torch.gather(ob, -2, src.unsqueeze(-1).expand_as(ob))
+    return out.flatten(-2)
+
+
+class RepeatObstaclePadding(Transform):
+    """``obstacles_padded`` = :func:`repeat_padding` of ``obstacles`` (module docstring)."""
 
     def __init__(self):
+        super().__init__(in_keys=["obstacles"], out_keys=["obstacles_padded"])
+
+    def _call(self, td: TensorDictBase) -> TensorDictBase:
+        td.set("obstacles_padded", repeat_padding(td.get("obstacles")))
+        return td
+
+    def _reset(self, td, td_reset):
+        return self._call(td_reset)
+
+    def transform_observation_spec(self, spec: Composite) -> Composite:
+        spec["obstacles_padded"] = Unbounded(
+            (MAX_OBSTACLES * OBSTACLE_FEATURES,), dtype=torch.float32, device=spec.device
+        )
+        return spec
+
+
+class RelativeFeatures(Transform):
+    """Adds ``goal_rel = goal_pos - ee_pos`` (3) and ``obstacles_rel`` (3 slots x 3: p_i - x, 0 if
+    the slot is empty), from the obstacle slots in ``obstacles_key``."""
+
+    def __init__(self, obstacles_key: str = "obstacles"):
+        self.obstacles_key = obstacles_key
         super().__init__(
-            in_keys=["ee_pos", "goal_pos", "obstacles"], out_keys=["goal_rel", "obstacles_rel"]
+            in_keys=["ee_pos", "goal_pos", obstacles_key], out_keys=["goal_rel", "obstacles_rel"]
         )
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:
         x = td.get("ee_pos")
         td.set("goal_rel", td.get("goal_pos") - x)
-        ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
+        ob = td.get(self.obstacles_key).unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
         rel = (ob[..., 1:4] - x.unsqueeze(-2)) * ob[..., :1]
         td.set("obstacles_rel", rel.flatten(-2))
         return td
@@ -53,13 +97,22 @@ class RelativeFeatures(Transform):
         return spec
 
 
-def observation_transforms(kind: str, relative: bool) -> list[Transform]:
+def observation_transforms(
+    kind: str, relative: bool, obstacle_padding: str = "zeros"
+) -> list[Transform]:
     """Transforms that build ``"observation"`` (after the encoder, for ``vision``)."""
+    if obstacle_padding not in ("zeros", "repeat"):
+        from rmpl.config import UsageError
+
+        raise UsageError(f"obs.obstacle_padding={obstacle_padding!r}; allowed: zeros, repeat")
     if kind == "state":
-        keys = [*PROPRIO_KEYS, "goal_pos", "obstacles"]
+        ob_key = "obstacles_padded" if obstacle_padding == "repeat" else "obstacles"
+        keys = [*PROPRIO_KEYS, "goal_pos", ob_key]
         pre: list[Transform] = []
+        if obstacle_padding == "repeat":
+            pre.append(RepeatObstaclePadding())
         if relative:
-            pre.append(RelativeFeatures())
+            pre.append(RelativeFeatures(ob_key))
             keys += ["goal_rel", "obstacles_rel"]
         return [*pre, CatTensors(in_keys=keys, out_key="observation", del_keys=False)]
     if kind == "vision":

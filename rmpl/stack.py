@@ -99,8 +99,11 @@ def make_stack(
     vae=None,
     seed: int = 0,
     device: str | torch.device = "cpu",
+    obstacle_padding: str = "zeros",
 ) -> TransformedEnv:
-    """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor."""
+    """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
+
+    ``obstacle_padding``: how empty obstacle slots enter a state observation (:mod:`rmpl.obs`)."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -113,7 +116,7 @@ def make_stack(
         from rmpl.vision.transform import VAEEncoderTransform
 
         transforms.append(VAEEncoderTransform(vae, in_key="pixels", out_key="z"))
-    transforms += observation_transforms(obs_kind, relative)
+    transforms += observation_transforms(obs_kind, relative, obstacle_padding)
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":
         from torchrl.envs import DeviceCastTransform

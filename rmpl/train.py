@@ -191,6 +191,7 @@ class Trainer:
             rmp=rmp,
             obs_kind=cfg.obs.kind,
             relative=cfg.obs.relative,
+            obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
             vae=self.vae,
             device=cfg.device,
         )

@@ -13,5 +13,7 @@ rmp:
   baseline: true
   action_scale: 1.0
   baseline_near_boost: 10.0  # near-goal metric boost (docs/learning.md; paper: 0)
+obs:
+  obstacle_padding: repeat  # 1-2 obstacle scenes as 3 slots with repeats (docs/learning.md)
 trainer:
   total_steps: 400000

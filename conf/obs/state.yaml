@@ -2,3 +2,5 @@
 kind: state
 vae_checkpoint: null
 relative: true         # add goal - x and obstacle - x (per slot) to the state
+obstacle_padding: zeros # empty obstacle slots: zeros (as the env writes them) | repeat (copies of a
+                        # present obstacle: the same world, as a 3-obstacle policy has seen it; rmpl/obs.py)

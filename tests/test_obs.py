@@ -1,0 +1,65 @@
+"""Policy observations (rmpl.obs): obstacle-slot padding."""
+
+import pytest
+import torch
+from torchrl.envs.utils import check_env_specs
+
+from rmpl.config import UsageError
+from rmpl.env import TaskConfig
+from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+from rmpl.obs import observation_transforms, repeat_padding
+from rmpl.stack import make_stack
+
+
+def _slots(*rows):
+    """(M*F,) from up to M slot rows [active, px, py, pz, hx, hy, hz, onehot(3)]."""
+    ob = torch.zeros(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    for i, r in enumerate(rows):
+        if r is not None:
+            ob[i] = torch.tensor(r, dtype=torch.float32)
+    return ob.flatten()
+
+
+A = [1, 0.5, 0.1, 0.3, 0.04, 0.04, 0.04, 1, 0, 0]
+B = [1, 0.4, -0.2, 0.4, 0.05, 0.05, 0.05, 0, 1, 0]
+
+
+def test_repeat_padding_fills_empty_slots_with_present_ones():
+    view = lambda t: repeat_padding(t).view(MAX_OBSTACLES, OBSTACLE_FEATURES)  # noqa: E731
+    a, b = torch.tensor(A), torch.tensor(B)
+    out = view(_slots(A))
+    assert torch.equal(out, torch.stack([a, a, a]))
+    out = view(_slots(A, B))
+    assert torch.equal(out, torch.stack([a, b, a]))  # cycles through the present slots
+    out = view(_slots(None, B))
+    assert torch.equal(out, torch.stack([b, b, b]))
+    full = _slots(A, B, A)
+    assert torch.equal(repeat_padding(full), full)  # nothing to pad: unchanged
+    empty = _slots()
+    assert torch.equal(repeat_padding(empty), empty)  # no obstacle: unchanged
+    batch = torch.stack([_slots(A), _slots(A, B), empty])  # batch dims
+    assert torch.equal(repeat_padding(batch)[1], repeat_padding(_slots(A, B)))
+
+
+def test_padded_observation_on_the_real_env_leaves_the_env_state_alone():
+    task = TaskConfig(num_obstacles=1, pixels=False)
+    env = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True,
+                     obstacle_padding="repeat", seed=3)  # fmt: skip
+    check_env_specs(env)
+    td = env.reset()
+    raw = td["obstacles"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    assert int((raw[:, 0] > 0.5).sum()) == 1  # the env (and the teacher) see one obstacle
+    padded = td["obstacles_padded"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    assert bool((padded[:, 0] > 0.5).all()) and torch.equal(padded[1], padded[0])
+    # the policy's observation carries the padded slots, and the relative vectors follow them
+    plain = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, seed=3)
+    td0 = plain.reset()
+    assert td["observation"].shape == td0["observation"].shape
+    rel = td["obstacles_rel"].view(MAX_OBSTACLES, 3)
+    assert torch.allclose(rel[2], padded[0, 1:4] - td["ee_pos"])
+    assert not torch.equal(td["observation"], td0["observation"])
+
+
+def test_unknown_padding_is_a_usage_error():
+    with pytest.raises(UsageError, match="obs.obstacle_padding"):
+        observation_transforms("state", True, "mean")

@@ -140,15 +140,26 @@ def find_runs(dirs: list[Path]) -> list[Run]:
     return list(seen.values())
 
 
-def group_runs(runs: list[Run]) -> list[Group]:
-    """Groups by experiment name, in the order first seen; runs sorted by seed."""
+def variant_of(run_dir: Path) -> str:
+    """A run directory's name without its seed: ``ramp_s2`` -> ``ramp``, ``x,seed=3`` -> ``x``."""
+    name = re.sub(r"(^|,)seed=-?\d+(?=,|$)", "", run_dir.name).strip(",")
+    return re.sub(r"_s(eed)?-?\d+$", "", name) or "default"
+
+
+def group_runs(runs: list[Run], by: str = "experiment") -> list[Group]:
+    """Groups by experiment name (``by="experiment"``) or by run directory name without the seed
+    (``by="dir"``, :func:`variant_of`: for studies whose variants share one experiment), in the
+    order first seen; runs sorted by seed."""
+    if by not in ("experiment", "dir"):
+        raise ReportError(f"--group-by={by}; allowed: experiment, dir")
     groups: dict[str, Group] = {}
     for r in runs:
-        if r.name not in groups:
+        key = r.name if by == "experiment" else variant_of(r.path)
+        if key not in groups:
             baseline = (r.config.get("rmp") or {}).get("baseline")
             kind = {True: "RPL", False: "VL"}.get(baseline, "run")
-            groups[r.name] = Group(r.name, f"{kind} ({r.name})")
-        groups[r.name].runs.append(r)
+            groups[key] = Group(key, f"{kind} ({key})")
+        groups[key].runs.append(r)
     for g in groups.values():
         g.runs.sort(key=lambda r: (r.seed is None, r.seed, str(r.path)))
     return list(groups.values())
@@ -609,9 +620,15 @@ def markdown_table(groups: list[Group], summaries: dict[str, dict]) -> str:
 
 
 # --------------------------------------------------------------------------- the report
-def make_report(dirs: list[Path], out_dir: Path | None = None, window: int = WINDOW) -> dict:
-    """Figures + report.md for the runs at or below ``dirs``; returns paths and the table."""
-    groups = group_runs(find_runs([Path(d) for d in dirs]))
+def make_report(
+    dirs: list[Path],
+    out_dir: Path | None = None,
+    window: int = WINDOW,
+    group_by: str = "experiment",
+) -> dict:
+    """Figures + report.md for the runs at or below ``dirs``; returns paths and the table.
+    ``group_by``: see :func:`group_runs`."""
+    groups = group_runs(find_runs([Path(d) for d in dirs]), by=group_by)
     out_dir = Path(out_dir or dirs[0])
     out_dir.mkdir(parents=True, exist_ok=True)
     summaries = {g.name: group_summary(g) for g in groups}
@@ -666,11 +683,15 @@ def main(argv: list[str] | None = None) -> int:
         "--out", type=Path, default=None, help="output directory (default: the first DIR)"
     )
     p.add_argument("--window", type=int, default=WINDOW, help="running-mean window in episodes")
+    p.add_argument(
+        "--group-by", default="experiment", choices=("experiment", "dir"),
+        help="one curve per experiment name, or per run directory name without its seed",
+    )  # fmt: skip
     args = p.parse_args(argv)
     try:
         if args.window <= 0:
             raise ReportError(f"--window={args.window} must be a positive integer")
-        res = make_report(args.dirs, args.out, args.window)
+        res = make_report(args.dirs, args.out, args.window, args.group_by)
     except ReportError as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

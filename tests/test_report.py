@@ -161,3 +161,27 @@ def test_report_marks_a_run_without_finished_as_partial(sweep, tmp_path):
     res = report.make_report([runs[0], tmp_path / "live"], out_dir=tmp_path / "out")
     assert "2 (1 finished, 1 partial; seeds 0,1)" in res["table"]
     assert all(p.exists() for p in res["files"])
+
+
+def test_variant_of_strips_only_the_seed():
+    v = report.variant_of
+    assert v(Path("sweeps/study/ramp_s2")) == "ramp"
+    assert v(Path("sweeps/study/rpl_multi_ramp_s10")) == "rpl_multi_ramp"
+    assert v(Path("sweeps/x/rmp.action_scale=2,seed=3")) == "rmp.action_scale=2"
+    assert v(Path("sweeps/x/seed=0")) == "default"
+    assert v(Path("sweeps/study/paper")) == "paper"
+
+
+def test_group_by_dir_separates_variants_of_one_experiment(sweep, tmp_path):
+    import shutil
+
+    _, runs = sweep  # the two seeds of one experiment
+    for i, r in enumerate(runs):
+        shutil.copytree(r, tmp_path / f"a_s{i}")
+    shutil.copytree(runs[0], tmp_path / "b_s0")
+    found = report.find_runs([tmp_path])
+    assert len(report.group_runs(found)) == 1  # one experiment name
+    groups = report.group_runs(found, by="dir")
+    assert [(g.name, len(g.runs)) for g in groups] == [("a", 2), ("b", 1)]
+    with pytest.raises(report.ReportError, match="group-by"):
+        report.group_runs(found, by="seed")

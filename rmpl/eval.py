@@ -239,6 +239,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 obstacle_padding=tcfg["obs"].get(
                     "obstacle_padding", cfg.obs.get("obstacle_padding", "zeros")
                 ),
+                # part of the actor's input: always the training run's (off before it existed)
+                obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
                 vae=vae,
                 seed=seed,
             )

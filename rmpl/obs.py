@@ -4,6 +4,7 @@
 
     observation = [q, qd, x, xd, goal_pos, obstacles]            (53)
     relative=True adds  goal_pos - x  and per slot  p_i - x       (+3 +9 = 65)
+    obstacle_velocity=True adds per slot v_i                       (+9)
 
 ``vision`` (the paper's s_r = [q, qd, x, xd, z])::
 
@@ -31,31 +32,48 @@ from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
 PROPRIO_KEYS = ["q", "qd", "ee_pos", "ee_vel"]
 
 
-def repeat_padding(obstacles: torch.Tensor) -> torch.Tensor:
-    """(..., M * F) slots [active, features...] -> the same with every empty slot replaced by a
-    present one, cycling through the present slots in order (slot j of n present: the
-    (j mod n)-th present one); rows without any obstacle stay as they are."""
-    ob = obstacles.unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
-    active = ob[..., 0] > 0.5
+def padding_sources(active: torch.Tensor) -> torch.Tensor:
+    """(..., M) bool -> (..., M) long: for each slot the present slot it shows under
+    ``repeat`` padding (itself when present; empty slot j of n present: the (j mod n)-th present
+    one, cycling in order); every slot is its own source in rows without any obstacle."""
     n = active.sum(-1, keepdim=True)
     # present slots first, in their order (stable sort of "is empty")
     order = torch.sort((~active).to(torch.int8), dim=-1, stable=True).indices
-    j = torch.arange(MAX_OBSTACLES, device=ob.device).expand_as(order)
+    j = torch.arange(active.shape[-1], device=active.device).expand_as(order)
     src_rank = torch.where(j < n, j, j % n.clamp_min(1))
     src = torch.gather(order, -1, src_rank)
-    src = torch.where(n > 0, src, j)  # no obstacle at all: unchanged
+    return torch.where(n > 0, src, j)
+
+
+def repeat_padding(obstacles: torch.Tensor, src: torch.Tensor | None = None) -> torch.Tensor:
+    """(..., M * F) slots [active, features...] -> the same with every empty slot replaced by a
+    present one (:func:`padding_sources`); rows without any obstacle stay as they are."""
+    ob = obstacles.unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
+    if src is None:
+        src = padding_sources(ob[..., 0] > 0.5)
     out = torch.gather(ob, -2, src.unsqueeze(-1).expand_as(ob))
     return out.flatten(-2)
 
 
 class RepeatObstaclePadding(Transform):
-    """``obstacles_padded`` = :func:`repeat_padding` of ``obstacles`` (module docstring)."""
+    """``obstacles_padded`` = :func:`repeat_padding` of ``obstacles`` (module docstring); with
+    ``velocities``, ``obstacles_vel_padded`` carries each slot's source obstacle's velocity."""
 
-    def __init__(self):
-        super().__init__(in_keys=["obstacles"], out_keys=["obstacles_padded"])
+    def __init__(self, velocities: bool = False):
+        self.velocities = velocities
+        ins, outs = ["obstacles"], ["obstacles_padded"]
+        if velocities:
+            ins, outs = ins + ["obstacles_vel"], outs + ["obstacles_vel_padded"]
+        super().__init__(in_keys=ins, out_keys=outs)
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:
-        td.set("obstacles_padded", repeat_padding(td.get("obstacles")))
+        ob = td.get("obstacles")
+        src = padding_sources(ob.unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))[..., 0] > 0.5)
+        td.set("obstacles_padded", repeat_padding(ob, src))
+        if self.velocities:
+            v = td.get("obstacles_vel").unflatten(-1, (MAX_OBSTACLES, 3))
+            v = torch.gather(v, -2, src.unsqueeze(-1).expand_as(v))
+            td.set("obstacles_vel_padded", v.flatten(-2))
         return td
 
     def _reset(self, td, td_reset):
@@ -65,6 +83,10 @@ class RepeatObstaclePadding(Transform):
         spec["obstacles_padded"] = Unbounded(
             (MAX_OBSTACLES * OBSTACLE_FEATURES,), dtype=torch.float32, device=spec.device
         )
+        if self.velocities:
+            spec["obstacles_vel_padded"] = Unbounded(
+                (MAX_OBSTACLES * 3,), dtype=torch.float32, device=spec.device
+            )
         return spec
 
 
@@ -98,22 +120,28 @@ class RelativeFeatures(Transform):
 
 
 def observation_transforms(
-    kind: str, relative: bool, obstacle_padding: str = "zeros"
+    kind: str, relative: bool, obstacle_padding: str = "zeros", obstacle_velocity: bool = False
 ) -> list[Transform]:
-    """Transforms that build ``"observation"`` (after the encoder, for ``vision``)."""
+    """Transforms that build ``"observation"`` (after the encoder, for ``vision``).
+
+    ``obstacle_velocity`` (state only): add the obstacles' velocities (9) -- what a policy
+    needs to tell a moving obstacle from a still one."""
     if obstacle_padding not in ("zeros", "repeat"):
         from rmpl.config import UsageError
 
         raise UsageError(f"obs.obstacle_padding={obstacle_padding!r}; allowed: zeros, repeat")
     if kind == "state":
-        ob_key = "obstacles_padded" if obstacle_padding == "repeat" else "obstacles"
+        repeat = obstacle_padding == "repeat"
+        ob_key = "obstacles_padded" if repeat else "obstacles"
         keys = [*PROPRIO_KEYS, "goal_pos", ob_key]
         pre: list[Transform] = []
-        if obstacle_padding == "repeat":
-            pre.append(RepeatObstaclePadding())
+        if repeat:
+            pre.append(RepeatObstaclePadding(velocities=obstacle_velocity))
         if relative:
             pre.append(RelativeFeatures(ob_key))
             keys += ["goal_rel", "obstacles_rel"]
+        if obstacle_velocity:
+            keys.append("obstacles_vel_padded" if repeat else "obstacles_vel")
         return [*pre, CatTensors(in_keys=keys, out_key="observation", del_keys=False)]
     if kind == "vision":
         return [CatTensors(in_keys=[*PROPRIO_KEYS, "z"], out_key="observation", del_keys=False)]

@@ -82,14 +82,15 @@ def env_seeds(seed: int, n: int, episode: int = 0) -> list[int]:
 
 
 def make_worker_env(
-    task, *, rmp: dict, obs_kind: str, relative: bool, vae, seed: int, obstacle_padding="zeros"
-):
+    task, *, rmp: dict, obs_kind: str, relative: bool, vae, seed: int, obstacle_padding="zeros",
+    obstacle_velocity=False,
+):  # fmt: skip
     """One env of the batch (module level, so a spawned worker can unpickle it)."""
     from rmpl.stack import make_stack
 
     return make_stack(
         task, rmp=rmp, obs_kind=obs_kind, relative=relative, vae=vae, seed=seed, device="cpu",
-        obstacle_padding=obstacle_padding,
+        obstacle_padding=obstacle_padding, obstacle_velocity=obstacle_velocity,
     )  # fmt: skip
 
 
@@ -116,6 +117,7 @@ def make_batched_env(tr, seeds: list[int], backend: str = "parallel"):
         relative=cfg.obs.relative,
         vae=tr.vae,
         obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
+        obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
     )
     kwargs = [{"seed": s} for s in seeds]
     if backend == "serial":

@@ -192,6 +192,7 @@ class Trainer:
             obs_kind=cfg.obs.kind,
             relative=cfg.obs.relative,
             obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
+            obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
             vae=self.vae,
             device=cfg.device,
         )

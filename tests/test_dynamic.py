@@ -256,8 +256,11 @@ def test_dynamic_experiments_are_their_static_twins_plus_motion():
             "obstacle_motion",
             "obstacle_speed",
         }
-        for group in ("algo", "trainer", "obs", "rmp", "eval"):
+        for group in ("algo", "trainer", "rmp", "eval"):
             assert static[group] == dyn[group], group
+        # the observation differs only in the obstacles' velocities (state: on; images: n/a)
+        obs_diff = {k for k in dyn.obs if static.obs.get(k) != dyn.obs[k]}
+        assert obs_diff == ({"obstacle_velocity"} if suffix else set())
         assert ev.eval_of == f"rpl_single{suffix}"  # the static-trained policy ...
         assert ev.env == dyn.env  # ... on rpl_dynamic's moving obstacles and eval scenes
         assert ev.eval == dyn.eval
@@ -281,3 +284,59 @@ def test_static_policy_is_evaluated_on_moving_obstacles(tmp_path, monkeypatch):
         Path("sweeps/rpl_single_state/seed=0/checkpoint.pt")
     )
     assert (run / "eval_eval_static_on_dynamic_state.json").exists()
+
+
+@pytest.mark.parametrize("motion", ["none", "linear"])
+def test_obstacle_velocities_are_the_observed_displacement_per_step(motion):
+    env = make_env(
+        seed=1, num_obstacles=2, pixels=False, horizon=100, obstacle_motion=motion,
+        obstacle_speed=(0.05, 0.05),
+    )  # fmt: skip
+    td = env.reset()
+    n = len(env.task.active_obstacles)
+    for _ in range(5):
+        pos0 = td["obstacles"].view(3, 10)[:, 1:4].clone()
+        td["action"] = torch.zeros(7)
+        td = env.step(td)["next"]
+        vel = td["obstacles_vel"].view(3, 3)
+        moved = (td["obstacles"].view(3, 10)[:, 1:4] - pos0) / DT
+        torch.testing.assert_close(vel, moved, atol=2e-5, rtol=1e-4)  # v of the last step
+        assert torch.all(vel[n:] == 0)
+        if motion == "none":
+            assert torch.all(vel == 0)
+        else:
+            torch.testing.assert_close(
+                vel[:n].norm(dim=-1), torch.full((n,), 0.05), atol=1e-5, rtol=1e-4
+            )
+    env.close()
+
+
+def test_the_dynamic_experiment_observes_velocities_and_pads_them_with_their_obstacle():
+    from rmpl.obs import RepeatObstaclePadding
+    from rmpl.stack import make_stack
+
+    task = TaskConfig(num_obstacles=1, pixels=False, obstacle_motion="linear",
+                      obstacle_speed=(0.05, 0.05))  # fmt: skip
+    kw = dict(rmp={"baseline": True}, obs_kind="state", relative=True, seed=2)
+    plain = make_stack(task, **kw)
+    with_v = make_stack(task, obstacle_velocity=True, **kw)
+    both = make_stack(task, obstacle_velocity=True, obstacle_padding="repeat", **kw)
+    dims = [e.observation_spec["observation"].shape[-1] for e in (plain, with_v, both)]
+    assert dims[1] == dims[2] == dims[0] + 9
+    td = both.reset()
+    td["action"] = torch.zeros(7)
+    td = both.step(td)["next"]
+    v = td["obstacles_vel_padded"].view(3, 3)
+    assert v[0].norm() > 0.04 and torch.equal(v[1], v[0]) and torch.equal(v[2], v[0])
+    cat = [t for t in both.transform if type(t).__name__ == "CatTensors"][0]
+    assert "obstacles_vel_padded" in cat.in_keys and "obstacles_vel" not in cat.in_keys
+    # a 2-obstacle row: slot 2 shows obstacle 0, velocities included
+    ob = torch.zeros(3, 10)
+    ob[:2, 0] = 1
+    vel = torch.tensor([[1.0, 0, 0], [0, 2.0, 0], [0, 0, 0]])
+    out = RepeatObstaclePadding(velocities=True)._call(
+        __import__("tensordict").TensorDict(
+            {"obstacles": ob.flatten(), "obstacles_vel": vel.flatten()}, []
+        )
+    )
+    assert torch.equal(out["obstacles_vel_padded"].view(3, 3)[2], vel[0])

@@ -9,3 +9,5 @@ name: rpl_dynamic_state
 env:
   obstacle_motion: linear
   obstacle_speed: [0.02, 0.08]
+obs:
+  obstacle_velocity: true   # moving obstacles: the policy sees their velocities (docs/results.md)

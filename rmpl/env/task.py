@@ -219,6 +219,7 @@ class ReachAvoid(composer.Task):
             "ee_vel": observable.Generic(lambda p: self.ee_velocity(p).astype(np.float32)),
             "goal_pos": observable.Generic(lambda p: self.goal_pos.astype(np.float32).copy()),
             "obstacles": observable.Generic(lambda p: self.obstacle_state().reshape(-1)),
+            "obstacles_vel": observable.Generic(lambda p: self.obstacle_velocity().reshape(-1)),
         }
         if self.cfg.pixels:
             obs["pixels"] = observable.Generic(self.render_front)
@@ -387,6 +388,14 @@ class ReachAvoid(composer.Task):
             out[i, 1:4] = pos
             out[i, 4:7] = he
             out[i, 7 + SHAPES.index(ob.shape)] = 1.0
+        return out
+
+    def obstacle_velocity(self) -> np.ndarray:
+        """(3, 3) float32: per slot the obstacle's velocity (m/s, world frame; the one of its
+        last step, which a linear motion keeps), zeros for empty slots and static obstacles."""
+        out = np.zeros((MAX_OBSTACLES, 3), np.float32)
+        if self.cfg.obstacle_motion != "none":
+            out[: len(self._active)] = self._obstacle_vel[: len(self._active)]
         return out
 
     @property

@@ -6,6 +6,7 @@ composer lacks). Keys (all float32 unless noted, batch size ``[]``):
 
     observation  q (7), qd (7), ee_pos (3), ee_vel (3), goal_pos (3),
                  obstacles (30: 3 slots x [active, pos, half extents, one-hot shape]),
+                 obstacles_vel (9: 3 slots x velocity, m/s; zeros unless obstacles move),
                  pixels (H, W, 3) uint8 when ``pixels=True``
     info         ("info", r_collide | r_goal | r_dist | dist | clearance-free flags ...)
     action       desired joint acceleration qdd (7, rad/s^2), clipped to +-``qdd_max`` (10)
@@ -25,7 +26,7 @@ from torchrl.envs import EnvBase
 
 from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, ReachAvoid, TaskConfig
 
-STATE_KEYS = ("q", "qd", "ee_pos", "ee_vel", "goal_pos", "obstacles")
+STATE_KEYS = ("q", "qd", "ee_pos", "ee_vel", "goal_pos", "obstacles", "obstacles_vel")
 INFO_KEYS = (
     "r_collide",
     "r_goal",
@@ -76,6 +77,7 @@ class ReachAvoidEnv(EnvBase):
             "ee_vel": Unbounded((3,), dtype=torch.float32),
             "goal_pos": Unbounded((3,), dtype=torch.float32),
             "obstacles": Unbounded((MAX_OBSTACLES * OBSTACLE_FEATURES,), dtype=torch.float32),
+            "obstacles_vel": Unbounded((MAX_OBSTACLES * 3,), dtype=torch.float32),
         }
         if c.pixels:
             obs["pixels"] = Bounded(0, 255, (c.image_size, c.image_size, 3), dtype=torch.uint8)

@@ -12,3 +12,4 @@ n_step: 3
 bc_weight: 1.0
 actor_l2: 0.1
 normalize_q: true
+q_weight_ramp: 30000      # env steps over which the actor's -Q term comes in (docs/learning.md, "The ramp")

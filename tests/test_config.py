@@ -53,11 +53,16 @@ def test_paper_experiment_has_the_papers_hyperparameters():
     assert c.obs.kind == "vision" and c.env.num_obstacles == 1
 
 
-def test_vl_differs_from_rpl_only_in_the_baseline():
-    rpl, vl = _compose("experiment=rpl_single_state"), _compose("experiment=vl_single_state")
+@pytest.mark.parametrize("suffix", ["", "_state"])
+def test_vl_differs_from_rpl_only_in_the_baseline_and_the_ramp(suffix):
+    rpl, vl = _compose(f"experiment=rpl_single{suffix}"), _compose(f"experiment=vl_single{suffix}")
     assert rpl.rmp.baseline and not vl.rmp.baseline
-    for group in ("env", "algo", "trainer", "obs"):
+    for group in ("env", "obs"):
         assert rpl[group] == vl[group], group
+    # each method with its better setting of the ramp (docs/learning.md): on for RPL, off for VL
+    diff = {(g, k) for g in ("algo", "trainer") for k in rpl[g] if rpl[g][k] != vl[g].get(k)}
+    assert diff == {("algo", "q_weight_ramp"), ("trainer", "critic_warmup_updates")}
+    assert rpl.algo.q_weight_ramp > 0 and vl.algo.q_weight_ramp == 0
 
 
 def test_generalization_experiments_evaluate_their_training_runs():

@@ -12,3 +12,9 @@ env:
 rmp:
   baseline: false
   action_scale: 1.0
+# No ramp for VL (docs/learning.md, "The ramp"): with it VL reached 28% at 60k steps, without it
+# 60% (one seed each), so VL keeps the session-2 recipe, its better setting.
+trainer:
+  critic_warmup_updates: 2000
+algo:
+  q_weight_ramp: 0

@@ -81,17 +81,12 @@ def env_seeds(seed: int, n: int, episode: int = 0) -> list[int]:
     ]
 
 
-def make_worker_env(
-    task, *, rmp: dict, obs_kind: str, relative: bool, vae, seed: int, obstacle_padding="zeros",
-    obstacle_velocity=False,
-):  # fmt: skip
-    """One env of the batch (module level, so a spawned worker can unpickle it)."""
+def make_worker_env(task, *, seed: int, **stack_kw):
+    """One env of the batch (module level, so a spawned worker can unpickle it): the trainer's
+    ``make_stack`` arguments (``Trainer.stack_kw``), always on the CPU."""
     from rmpl.stack import make_stack
 
-    return make_stack(
-        task, rmp=rmp, obs_kind=obs_kind, relative=relative, vae=vae, seed=seed, device="cpu",
-        obstacle_padding=obstacle_padding, obstacle_velocity=obstacle_velocity,
-    )  # fmt: skip
+    return make_stack(task, seed=seed, device="cpu", **stack_kw)
 
 
 def make_batched_env(tr, seeds: list[int], backend: str = "parallel"):
@@ -102,23 +97,12 @@ def make_batched_env(tr, seeds: list[int], backend: str = "parallel"):
     """
     from torchrl.envs import ParallelEnv, SerialEnv
 
-    from rmpl.config import to_container
-
     cfg = tr.cfg
     # A functools.partial of a module-level function: picklable as is (spawned workers), one
     # env built in this process for the specs. Not a TorchRL EnvCreator: in TorchRL 0.15 its
     # own kwargs override the per-worker ones (and get_env_metadata refuses per-worker kwargs),
     # so every worker would get the same seed.
-    fn = functools.partial(
-        make_worker_env,
-        tr.task,
-        rmp=to_container(cfg.rmp),
-        obs_kind=cfg.obs.kind,
-        relative=cfg.obs.relative,
-        vae=tr.vae,
-        obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
-        obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
-    )
+    fn = functools.partial(make_worker_env, tr.task, **tr.stack_kw)
     kwargs = [{"seed": s} for s in seeds]
     if backend == "serial":
         return SerialEnv(len(seeds), fn, create_env_kwargs=kwargs)

@@ -187,15 +187,16 @@ class Trainer:
             self.vae, self.vae_info = resolve_vae(cfg, self.task)
             (run_dir / "vae.json").write_text(json.dumps(self.vae_info, indent=2))
         rmp = to_container(cfg.rmp)
-        kw = dict(
+        # what every env of this run is built from (also the batched envs of rmpl.parallel)
+        self.stack_kw = dict(
             rmp=rmp,
             obs_kind=cfg.obs.kind,
             relative=cfg.obs.relative,
             obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
             obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
             vae=self.vae,
-            device=cfg.device,
         )
+        kw = dict(self.stack_kw, device=cfg.device)
         self.env = make_stack(self.task, seed=cfg.seed, **kw)
         self.eval_env = make_stack(self.task, seed=cfg.eval.seed, **kw)
         obs_spec = self.env.observation_spec["observation"]

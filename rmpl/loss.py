@@ -465,14 +465,6 @@ class TD3Updater:
 
     # ------------------------------------------------------------------ fast path
     @staticmethod
-    def _set_grads(layers, grads) -> None:
-        for (w, b), (gw, gb) in zip(layers, grads):
-            if w.grad is not gw:
-                w.grad = gw
-            if b.grad is not gb:
-                b.grad = gb
-
-    @staticmethod
     def _grad_buffers(layers) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """The layers' ``.grad`` tensors, allocated once and written in place by every update."""
         bufs = []
@@ -521,9 +513,15 @@ class TD3Updater:
             per_sample = _DISTANCE[lm.loss_function](q, y.expand_as(q), reduction="none").sum(0)
             gq = _distance_grad(diff, lm.loss_function) * (1.0 / b if w is None else w / b)
         loss_q = per_sample.mean() if w is None else torch.dot(per_sample, w) / b
-        bufs = self._grad_buffers(self._critic_layers)
-        _twin_backward(x, self._critic_layers, hs, gq, self._c_dact, out=bufs)
-        self._set_grads(self._critic_layers, bufs)
+        # the weight gradients go straight into the parameters' .grad tensors
+        _twin_backward(
+            x,
+            self._critic_layers,
+            hs,
+            gq,
+            self._c_dact,
+            out=self._grad_buffers(self._critic_layers),
+        )
         _adam_step(self.critic_optim)
         delta = diff.abs_().amax(0)
         batch.set(self.priority_key, delta)
@@ -542,9 +540,8 @@ class TD3Updater:
             )
             g_a = g_x if g_a is None else g_a + g_x
             g_pre = torch.ops.aten.tanh_backward(g_a * self._scale, t)
-            bufs = self._grad_buffers(self._actor_layers)
-            grads, _ = _mlp_backward(obs, self._actor_layers, ahs, g_pre, self._a_dact, out=bufs)
-            self._set_grads(self._actor_layers, grads)
+            bufs = self._grad_buffers(self._actor_layers)  # written in place, as above
+            _mlp_backward(obs, self._actor_layers, ahs, g_pre, self._a_dact, out=bufs)
             _adam_step(self.actor_optim)
             self._polyak()
             out["loss_actor"] = float(loss_a)

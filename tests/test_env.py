@@ -150,6 +150,40 @@ def test_camera_sees_goal_and_obstacle():
     e.close()
 
 
+def test_shadows_darken_the_floor_where_the_light_projects_the_obstacle():
+    """``env.shadows``: the sun (direction ``d``) projects an obstacle centre ``p`` onto the floor at
+    ``p - p_z d / d_z``; that floor pixel darkens when the obstacle is there, and only with shadows
+    (unless the arm's shadow already covers it)."""
+    import mujoco as mj
+
+    darkening = {}
+    for shadows in (False, True):
+        e = make_env(seed=3, num_obstacles=1, image_size=128, shadows=shadows)
+        lid = mj.mj_name2id(e.physics.model.ptr, mj.mjtObj.mjOBJ_LIGHT, "arena/sun")
+        d = e.physics.model.light_dir[lid]
+        drops = []
+        for _ in range(6):
+            e.reset()
+            ob, p, _ = e.task._active[0]
+            r, c = _project(e.physics, "front", p - p[2] * d / d[2], 128)
+            with_obstacle = e.task.render_front(e.physics).astype(int)
+            ob.park(e.physics)
+            e.physics.forward()
+            floor = e.task.render_front(e.physics).astype(int)
+            if not (0 <= r < 128 and 0 <= c < 128):
+                continue
+            a, b = with_obstacle[r, c], floor[r, c]
+            if max(a.max() - a.min(), b.max() - b.min()) > 20:  # not grey floor: covered here
+                continue
+            drops.append(int(b.sum() - a.sum()))
+        e.close()
+        assert len(drops) >= 2, "the shadow point was covered in almost every scene"
+        darkening[shadows] = drops
+    assert all(v == 0 for v in darkening[False]), darkening
+    # a point already in the arm's shadow does not darken further; most points are in the open
+    assert sum(v > 60 for v in darkening[True]) >= 3 and min(darkening[True]) >= 0, darkening
+
+
 def test_limits_enforced_under_extreme_commands():
     e = make_env(seed=4, num_obstacles=0, pixels=False, horizon=100)
     lim = robot.joint_limits()

@@ -173,8 +173,17 @@ def test_weighted_reconstruction_is_plain_at_weight_one_and_upweights_objects():
     obj = (w == 11.0).expand_as(bce)
     gain = float(p3["recon"] - parts["recon"])
     assert math.isclose(gain, float(10.0 * bce[obj].sum() / 3), rel_tol=1e-4)
+    # saturation_shadow: the red pixels plus a 4x4 shadow (floor darkened by 60/255 > threshold/2);
+    # the white block is brighter than the floor, not darker, and stays at 1
+    xs = x.clone()
+    xs[:, 50:54, 40:44] -= 60
+    ws = pixel_weights(xs, "saturation_shadow", scale=10.0, threshold=0.2, background=bg)
+    assert torch.equal((ws == 11.0).flatten(1).sum(1), torch.tensor([9 + 16] * 3))
+    assert torch.all(ws[:, :, 50:54, 40:44] == 11.0)
     with pytest.raises(ValueError, match="background image"):
         pixel_weights(x, "background", scale=1.0)
+    with pytest.raises(ValueError, match="background image"):
+        pixel_weights(x, "saturation_shadow", scale=1.0)
     with pytest.raises(ValueError, match="kind"):
         pixel_weights(x, "edges", scale=1.0)
 
@@ -443,6 +452,10 @@ def test_cache_key_covers_training_settings_and_dataset_key_only_the_images():
         assert dataset_dir(s) == dataset_dir(s0), k  # ... but reuses the collected images
     s = vae_settings(task, {**base, "dataset_size": 1000})
     assert dataset_dir(s) != dataset_dir(s0) and cache_dir(s) != cache_dir(s0)
+    # shadows change the images; without them the key is the one cached before the option existed
+    s = vae_settings(TaskConfig(shadows=True), base)
+    assert dataset_dir(s) != dataset_dir(s0) and cache_dir(s) != cache_dir(s0)
+    assert "shadows" not in s0
     # every spelling of the plain loss is one key, also a config from before the options existed
     plain = {k: v for k, v in base.items() if k not in ("recon_weight", "weight_scale",
                                                         "weight_threshold", "free_bits")}  # fmt: skip

@@ -2,6 +2,7 @@
 num_obstacles: 1
 obstacle_shapes: [cuboid, sphere, cylinder]
 image_size: 64               # the paper uses 128; 64 is the default for speed
+shadows: false               # cast shadows from the overhead light (a depth cue; ~2 ms more per frame)
 goal_radius: 0.05            # m; r_goal is paid inside it
 near_goal_radius: 0.07       # m; the paper's "near goal" (~7 cm)
 success_hold_s: 5.0          # s inside the goal radius for a success (the paper's 5 s)

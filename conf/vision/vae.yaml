@@ -8,7 +8,8 @@ lr: 1.0e-3
 # obstacles are 10-60 of 4096 pixels, and a plain per-pixel loss leaves them out of z (held-out
 # probe R^2 0.05). w = 1 + weight_scale on pixels whose colour saturation (max - min channel)
 # exceeds weight_threshold (goal and obstacles; the arm is white, the floor grey), 1 elsewhere.
-# recon_weight: none | saturation | background (|x - per-pixel median image| > threshold).
+# recon_weight: none | saturation | background (|x - per-pixel median image| > threshold)
+# | saturation_shadow (saturation, plus pixels darker than the median image: shadows).
 # The paper's loss: vision.recon_weight=none.
 recon_weight: saturation
 weight_scale: 20.0

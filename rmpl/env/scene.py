@@ -5,7 +5,8 @@
                  own procedural texture; resized and moved per episode through ``physics.bind``
                  (no recompile), parked far below the floor when unused.
 ``GoalMarker``   a red, visual-only sphere.
-``Arena``        floor with a grey checker texture, one directional light without shadows,
+``Arena``        floor with a grey checker texture, one near-vertical directional light (casting
+                 shadows with ``shadows=True``: a depth cue for the camera, ``env.shadows``),
                  the static front camera ``front`` (the paper's green block) and a third-person
                  camera ``side`` for videos.
 
@@ -139,9 +140,11 @@ class Arena(composer.Entity):
     SIDE_CAM_POS = (0.9, -1.3, 1.0)
     SIDE_CAM_TARGET = (0.4, 0.0, 0.35)
 
-    def _build(self):
+    SHADOW_MAP = 256  # px; 64x64 frames cost ~3 ms with shadows against ~1 ms without (one core)
+
+    def _build(self, shadows: bool = False):
         root = mjcf.RootElement(model="arena")
-        root.visual.quality.shadowsize = 0
+        root.visual.quality.shadowsize = self.SHADOW_MAP if shadows else 0
         root.visual.quality.offsamples = 0
         getattr(root.visual, "global").offwidth = 640
         getattr(root.visual, "global").offheight = 480
@@ -162,7 +165,7 @@ class Arena(composer.Entity):
             conaffinity=0,
         )
         root.worldbody.add(
-            "light", name="sun", directional=True, castshadow=False, pos=(0, 0, 3), dir=(0.2, 0.1, -1),
+            "light", name="sun", directional=True, castshadow=shadows, pos=(0, 0, 3), dir=(0.2, 0.1, -1),
             diffuse=(0.5, 0.5, 0.5),
         )  # fmt: skip
         root.worldbody.add(

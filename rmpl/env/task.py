@@ -56,6 +56,7 @@ class TaskConfig:
     obstacle_shapes: tuple[str, ...] = ("cuboid", "sphere")
     image_size: int = 64
     pixels: bool = True
+    shadows: bool = False
     goal_radius: float = 0.05
     near_goal_radius: float = 0.07
     success_hold_s: float = 5.0
@@ -166,7 +167,7 @@ class ReachAvoid(composer.Task):
     def __init__(self, cfg: TaskConfig):
         validate(cfg)
         self.cfg = cfg
-        self._arena = Arena()
+        self._arena = Arena(shadows=cfg.shadows)
         self.arm = PandaArm()
         self.goal = GoalMarker()
         self._arena.attach(self.arm)
@@ -413,7 +414,7 @@ class ReachAvoid(composer.Task):
         r = self._renderer.get(key)
         if r is None:
             r = mujoco.Renderer(physics.model.ptr, height, width)
-            r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            r.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.cfg.shadows)
             r.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
             r.scene.flags[mujoco.mjtRndFlag.mjRND_SKYBOX] = 0
             self._renderer[key] = r

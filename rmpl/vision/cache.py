@@ -24,7 +24,7 @@ VAE_ROOT = Path("outputs") / "vae"
 # the settings that change the collected images (the rest only change the training)
 DATASET_KEYS = (
     "image_size", "camera", "obstacle_shapes", "dataset_size", "episode_length",
-    "ou_theta", "ou_sigma", "seed",
+    "ou_theta", "ou_sigma", "seed", "shadows",
 )  # fmt: skip
 # the defaults of settings added after VAEs were cached: a vision config without them (an older
 # run's config.yaml) means the old behaviour
@@ -69,6 +69,8 @@ def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
             "fovy": Arena.FRONT_CAM_FOVY,
         },
         "obstacle_shapes": sorted(set(task.obstacle_shapes)),
+        # only when on, so that the keys of shadowless VAEs made before the option stay valid
+        **({"shadows": True} if task.shadows else {}),
         **{k: vision[k] for k in keep},
         **{k: vision[k] for k in TRAIN_DEFAULTS},
         "seed": seed,
@@ -86,7 +88,7 @@ def cache_dir(settings: dict, root: Path = VAE_ROOT) -> Path:
 
 def dataset_dir(settings: dict, root: Path = VAE_ROOT) -> Path:
     """The collected images for ``settings`` (shared by every VAE trained on the same images)."""
-    data = {k: settings[k] for k in DATASET_KEYS}
+    data = {k: settings[k] for k in DATASET_KEYS if k in settings}
     return root / f"data_{settings['image_size']}px_{_key(data)}"
 
 

@@ -7,7 +7,7 @@ trains on it, and :func:`rmpl.vision.probe.probe_vae` evaluates on exactly those
 :class:`rmpl.vision.vae.BetaSchedule` per optimiser step.
 
 Optional (see :mod:`rmpl.vision.vae`): a foreground-weighted reconstruction loss
-(``recon_weight`` = "background" | "saturation", ``weight_scale``, ``weight_threshold``; the
+(``recon_weight`` = "background" | "saturation" | "saturation_shadow", ``weight_scale``, ``weight_threshold``; the
 background is the per-pixel median of the training split) and a free-bits KL (``free_bits``).
 The validation figures in ``history`` are always the plain (unweighted) loss, so runs with
 different weights compare.
@@ -180,7 +180,9 @@ def train_vae(
         train_images = images[train_idx]  # a copy in RAM (also reads a memmap once)
         val_images = images[val_idx].to(device)
         background = (
-            background_image(train_images).to(device) if recon_weight == "background" else None
+            background_image(train_images).to(device)
+            if recon_weight in ("background", "saturation_shadow")
+            else None
         )
         pixel_weights(val_images[:1], recon_weight, weight_scale, weight_threshold, background)
         bar = None

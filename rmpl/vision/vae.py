@@ -33,6 +33,9 @@ Foreground-weighted reconstruction (optional, :func:`pixel_weights`; not in the 
                         median of training images (the floor; the moving arm also differs from it);
     kind "saturation":  w_p = 1 + scale * 1[max_c x_pc - min_c x_pc > threshold] (the goal and
                         the obstacles are saturated colours, the arm is white and the floor grey);
+    kind "saturation_shadow": the saturation mask OR 1[mean_c (b_pc - x_pc) > threshold / 2], the
+                        pixels darker than the median image b (the shadows of ``env.shadows=true``,
+                        which carry where an obstacle stands over the floor, and dark arm shading);
     kind "none":        w_p = 1 (the paper's loss).
     w depends on the target x only (it is a constant of the optimisation, no gradient).
 
@@ -167,7 +170,7 @@ def kl_per_dim(mu: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
     return 0.5 * (mu.square() + torch.exp(2.0 * log_std) - 1.0) - log_std
 
 
-WEIGHT_KINDS = ("none", "background", "saturation")
+WEIGHT_KINDS = ("none", "background", "saturation", "saturation_shadow")
 
 
 def background_image(images: torch.Tensor, max_images: int = 2000) -> torch.Tensor:
@@ -196,12 +199,14 @@ def pixel_weights(
     if kind == "none" or scale == 0:
         return None
     x = to_float_image(images)
+    if kind in ("background", "saturation_shadow") and background is None:
+        raise ValueError(f"recon weight kind {kind!r} needs a background image")
     if kind == "background":
-        if background is None:
-            raise ValueError("recon weight kind 'background' needs a background image")
         fg = (x - background.to(x.device)).abs().amax(1, keepdim=True) > threshold
     else:
         fg = (x.amax(1, keepdim=True) - x.amin(1, keepdim=True)) > threshold
+    if kind == "saturation_shadow":
+        fg |= (background.to(x.device) - x).mean(1, keepdim=True) > threshold / 2
     return 1.0 + scale * fg.to(x.dtype)
 
 

@@ -69,7 +69,17 @@ def main() -> None:
         )
     rmp = OmegaConf.to_container(cfg.rmp)
     task = task_config(OmegaConf.to_container(cfg.env), pixels=False)
-    kw = dict(rmp=rmp, obs_kind="state", relative=True, vae=None, device="cpu")
+    if cfg.obs.kind != "state":
+        p.error(f"obs.kind={cfg.obs.kind}: this study runs on the privileged state only")
+    kw = dict(
+        rmp=rmp,
+        obs_kind="state",
+        relative=bool(cfg.obs.relative),
+        obstacle_padding=cfg.obs.obstacle_padding,
+        obstacle_velocity=bool(cfg.obs.obstacle_velocity),
+        vae=None,
+        device="cpu",
+    )
     env = make_stack(task, seed=args.seed, **kw)
     eval_env = make_stack(task, seed=int(cfg.eval.seed), **kw)
     demo = OracleResidual(rmp)

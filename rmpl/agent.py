@@ -154,15 +154,21 @@ def make_critic(
     action_spec: TensorSpec,
     hidden: Sequence[int] = (500, 500),
     activation: type[nn.Module] = nn.ReLU,
+    obs_key: str = "observation",
 ) -> ValueOperator:
-    """Critic ``("observation", "action") -> "state_action_value"`` (one member of the twin)."""
+    """Critic ``(obs_key, "action") -> "state_action_value"`` (one member of the twin).
+
+    ``obs_key="critic_observation"`` makes it asymmetric (Pinto et al. 2018): the critic reads
+    the privileged state while the actor reads the image latent (``obs.critic=privileged``,
+    :func:`rmpl.stack.make_stack`); it is only used in training, so the policy still acts from
+    its own observation alone."""
     net = CriticNet(
-        _last_dim(observation_spec, "observation"),
+        _last_dim(observation_spec, obs_key),
         _last_dim(action_spec, "action"),
         hidden,
         activation,
     )
-    return ValueOperator(net, in_keys=["observation", "action"], out_keys=["state_action_value"])
+    return ValueOperator(net, in_keys=[obs_key, "action"], out_keys=["state_action_value"])
 
 
 def ou_unit_sigma(theta: float, dt: float) -> float:

@@ -41,7 +41,9 @@ fast path (default) with the forward and backward of the two MLPs written out --
 batched matrix products over a leading dimension of 2 (``torch.baddbmm``), the actor term through
 ``Q_1`` only, no autograd graph, the fused Adam kernel without ``Optimizer.step``'s bookkeeping
 and ``torch._foreach_lerp_`` Polyak averaging; weight gradients are written in place into ``.grad``
-buffers allocated once (``out=``), and the twin's shared input is broadcast, not copied. The tests check that both give the same losses,
+buffers allocated once (``out=``), and the twin's shared input is broadcast, not copied. The critic reads its own input key (``in_keys[0]`` of the critic;
+``"critic_observation"`` for an asymmetric critic, :func:`rmpl.agent.make_critic`), the actor
+its own. The tests check that both give the same losses,
 gradients and parameters, and both against TD3 computed by hand.
 
 The GEMMs of the 500-wide critic layers are most of the cost on CPU (about 2.5 of ~4.5 ms at batch
@@ -352,6 +354,11 @@ class TD3Updater:
             and c_act is not None
             and lm.loss_function in ("l2", "l1", "smooth_l1")
         )
+        if not self.fast and lm.qvalue_network.in_keys[0] != lm.actor_network.in_keys[0]:
+            # TD3Loss passes the critic only the actor's next-step keys
+            raise ValueError(
+                "an asymmetric critic (its own observation key) needs the fast path (fast=True)"
+            )
         if fast and not self.fast:
             raise TypeError(
                 "fast=True needs rmpl.agent.ActorNet / CriticNet with Tanh or ReLU hidden "
@@ -383,6 +390,9 @@ class TD3Updater:
             self._act_cols = slice(n_in - anet.loc.numel(), n_in)
             self._loc = anet.loc
             self._scale = anet.scale
+            # what each network reads: an asymmetric critic reads another key than the actor
+            self._actor_key = lm.actor_network.in_keys[0]
+            self._critic_key = lm.qvalue_network.in_keys[0]
             owned = {id(p) for wb in self._actor_layers + self._critic_layers for p in wb}
             if any(id(p) not in owned for p in self._actor_params + self._critic_params):
                 raise RuntimeError("fast path: every trained parameter must belong to a Linear")
@@ -478,10 +488,13 @@ class TD3Updater:
     @torch.no_grad()
     def _update_fast(self, batch: TensorDictBase, actor_step: bool) -> dict[str, float]:
         lm = self.loss
-        obs = batch.get("observation")
+        obs = batch.get(self._actor_key)
         act = batch.get("action")
         nxt = batch.get("next")
-        obs_next = nxt.get("observation")
+        obs_next = nxt.get(self._actor_key)
+        cobs, cobs_next = obs, obs_next
+        if self._critic_key != self._actor_key:
+            cobs, cobs_next = batch.get(self._critic_key), nxt.get(self._critic_key)
         reward = nxt.get("reward").reshape(-1)
         term = nxt.get("terminated", None)
         term = (nxt.get("done") if term is None else term).reshape(-1)
@@ -499,10 +512,10 @@ class TD3Updater:
         pre, _ = _mlp_forward(obs_next, self._t_actor_layers, self._a_act)
         a_next = torch.addcmul(self._loc, self._scale, torch.tanh(pre))
         a_next = torch.clamp(a_next + noise, lm.min_action, lm.max_action)
-        x_next = torch.cat([obs_next, a_next], -1)
+        x_next = torch.cat([cobs_next, a_next], -1)
         q_next, _ = _twin_forward(x_next, self._t_critic_layers, self._c_act)
         y = torch.addcmul(reward, discount, q_next.amin(0))
-        x = torch.cat([obs, act], -1)
+        x = torch.cat([cobs, act], -1)
         q, hs = _twin_forward(x, self._critic_layers, self._c_act)
         diff = q - y
         # L_Q = (1/B) sum_i w_i l_i and dL_Q/dq_ki = (w_i / B) dist'(q_ki - y_i)
@@ -531,7 +544,7 @@ class TD3Updater:
             pre, ahs = _mlp_forward(obs, self._actor_layers, self._a_act)
             t = torch.tanh(pre)
             a_pi = torch.addcmul(self._loc, self._scale, t)
-            x_pi = torch.cat([obs, a_pi], -1)
+            x_pi = torch.cat([cobs, a_pi], -1)
             q1, chs = _mlp_forward(x_pi, self._q1_layers, self._c_act)
             q1 = q1.squeeze(-1)
             loss_a, g_q1, g_a = self._actor_loss_and_grads(batch, a_pi, q1)

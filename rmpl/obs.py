@@ -10,6 +10,14 @@
 
     observation = [q, qd, x, xd, z]                                (20 + latent_dim)
 
+``critic=privileged`` (vision only; an asymmetric critic, Pinto et al. 2018) adds::
+
+    critic_observation = the state observation above with relative=True, same step   (65, ...)
+
+for the critic alone: the simulator knows the obstacles, and a value that sees them is learnt
+from far fewer samples than one reading an imprecise latent; the actor, which is what is
+deployed, still sees only ``observation``.
+
 ``z`` comes from the frozen beta-VAE encoder transform (:mod:`rmpl.vision.transform`). The
 vectors are concatenated by TorchRL's ``CatTensors`` into the key ``"observation"``.
 
@@ -119,17 +127,36 @@ class RelativeFeatures(Transform):
         return spec
 
 
+CRITIC_CHOICES = ("same", "privileged")
+
+
 def observation_transforms(
-    kind: str, relative: bool, obstacle_padding: str = "zeros", obstacle_velocity: bool = False
+    kind: str,
+    relative: bool,
+    obstacle_padding: str = "zeros",
+    obstacle_velocity: bool = False,
+    critic: str = "same",
+    out_key: str = "observation",
 ) -> list[Transform]:
-    """Transforms that build ``"observation"`` (after the encoder, for ``vision``).
+    """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
     ``obstacle_velocity`` (state only): add the obstacles' velocities (9) -- what a policy
-    needs to tell a moving obstacle from a still one."""
-    if obstacle_padding not in ("zeros", "repeat"):
-        from rmpl.config import UsageError
+    needs to tell a moving obstacle from a still one. ``critic="privileged"`` with ``vision``
+    also builds ``"critic_observation"`` (module docstring)."""
+    from rmpl.config import UsageError
 
+    if obstacle_padding not in ("zeros", "repeat"):
         raise UsageError(f"obs.obstacle_padding={obstacle_padding!r}; allowed: zeros, repeat")
+    if critic not in CRITIC_CHOICES:
+        raise UsageError(f"obs.critic={critic!r}; allowed: {', '.join(CRITIC_CHOICES)}")
+    if kind == "vision" and critic == "privileged":
+        own = observation_transforms(kind, relative, obstacle_padding, obstacle_velocity)
+        # the critic's state carries the relative features whatever ``relative`` says (for vision
+        # it has no meaning): they were the better state input (docs/learning.md)
+        priv = observation_transforms(
+            "state", True, obstacle_padding, obstacle_velocity, out_key="critic_observation"
+        )
+        return own + priv
     if kind == "state":
         repeat = obstacle_padding == "repeat"
         ob_key = "obstacles_padded" if repeat else "obstacles"
@@ -142,7 +169,7 @@ def observation_transforms(
             keys += ["goal_rel", "obstacles_rel"]
         if obstacle_velocity:
             keys.append("obstacles_vel_padded" if repeat else "obstacles_vel")
-        return [*pre, CatTensors(in_keys=keys, out_key="observation", del_keys=False)]
+        return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
     if kind == "vision":
-        return [CatTensors(in_keys=[*PROPRIO_KEYS, "z"], out_key="observation", del_keys=False)]
+        return [CatTensors(in_keys=[*PROPRIO_KEYS, "z"], out_key=out_key, del_keys=False)]
     raise ValueError(f"obs.kind={kind!r}; allowed: state, vision")

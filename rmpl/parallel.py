@@ -173,7 +173,7 @@ def _on_device(tr, td: TensorDictBase, keys) -> TensorDictBase:
 def q_values(tr, td: TensorDictBase) -> torch.Tensor:
     """Q_1(s_i, a_i) of the critic for every env of the batch (CPU, shape [N])."""
     lm = tr.updater.loss
-    sub = _on_device(tr, td, ("observation", "action")).clone()
+    sub = _on_device(tr, td, (tr.critic_key, "action")).clone()
     with torch.no_grad(), lm.qvalue_network_params[0].to_module(lm.qvalue_network):
         out = lm.qvalue_network(sub)
     return out["state_action_value"].reshape(-1).cpu()
@@ -198,9 +198,9 @@ class BatchedStore:
     """
 
     def __init__(self, tr, n: int):
-        from rmpl.train import REPLAY_KEYS, NStep
+        from rmpl.train import NStep
 
-        self.tr, self.keys = tr, REPLAY_KEYS
+        self.tr, self.keys = tr, tr.replay_keys
         a = tr.cfg.algo
         self.nsteps = [NStep(a.n_step, a.gamma) for _ in range(n)]
         self.pending: list[TensorDictBase] = []

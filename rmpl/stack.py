@@ -101,11 +101,14 @@ def make_stack(
     device: str | torch.device = "cpu",
     obstacle_padding: str = "zeros",
     obstacle_velocity: bool = False,
+    critic: str = "same",
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
     ``obstacle_padding``: how empty obstacle slots enter a state observation;
-    ``obstacle_velocity``: whether it carries the obstacles' velocities (:mod:`rmpl.obs`)."""
+    ``obstacle_velocity``: whether it carries the obstacles' velocities; ``critic="privileged"``
+    (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic
+    (:mod:`rmpl.obs`)."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -118,7 +121,9 @@ def make_stack(
         from rmpl.vision.transform import VAEEncoderTransform
 
         transforms.append(VAEEncoderTransform(vae, in_key="pixels", out_key="z"))
-    transforms += observation_transforms(obs_kind, relative, obstacle_padding, obstacle_velocity)
+    transforms += observation_transforms(
+        obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic
+    )
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":
         from torchrl.envs import DeviceCastTransform

@@ -194,6 +194,7 @@ class Trainer:
             relative=cfg.obs.relative,
             obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
             obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
+            critic=cfg.obs.get("critic", "same"),
             vae=self.vae,
         )
         kw = dict(self.stack_kw, device=cfg.device)
@@ -203,7 +204,16 @@ class Trainer:
         act_spec = self.env.action_spec
         a = cfg.algo
         self.actor = make_actor(obs_spec, act_spec, hidden=tuple(a.actor_hidden)).to(cfg.device)
-        critic = make_critic(obs_spec, act_spec, hidden=tuple(a.critic_hidden)).to(cfg.device)
+        # an asymmetric critic (obs.critic=privileged, vision) reads the privileged state
+        self.critic_key = (
+            "critic_observation"
+            if "critic_observation" in self.env.observation_spec.keys()
+            else "observation"
+        )
+        critic = make_critic(
+            self.env.observation_spec, act_spec, hidden=tuple(a.critic_hidden),
+            obs_key=self.critic_key,
+        ).to(cfg.device)  # fmt: skip
         self.explore = make_exploration(
             self.actor, act_spec, sigma_init=a.sigma_init, sigma_end=a.sigma_end,
             annealing_num_steps=a.sigma_anneal_steps, noise=a.noise,
@@ -226,7 +236,10 @@ class Trainer:
             capacity=a.replay_size, prioritized=a.prioritized, alpha=a.alpha, beta=a.beta,
             batch_size=a.batch_size, device=cfg.device,
         )  # fmt: skip
-        self.keys = list(REPLAY_KEYS) + ["steps_to_next_obs"]
+        self.replay_keys = list(REPLAY_KEYS)
+        if self.critic_key != "observation":
+            self.replay_keys += [self.critic_key, ("next", self.critic_key)]
+        self.keys = self.replay_keys + ["steps_to_next_obs"]
         self.bc = a.bc_weight > 0
         if self.bc:
             self.keys += ["is_demo", "demo_action"]
@@ -268,7 +281,7 @@ class Trainer:
 
     # ------------------------------------------------------------------ pieces of the loop
     def _store(self, td: TensorDictBase, demo_action: torch.Tensor | None) -> None:
-        tr = td.select(*REPLAY_KEYS)
+        tr = td.select(*self.replay_keys)
         if self.bc:
             tr["is_demo"] = torch.tensor([demo_action is not None])
             tr["demo_action"] = demo_action if demo_action is not None else td["action"].clone()
@@ -366,7 +379,7 @@ class Trainer:
         """Q_1(s, a) of the trained critic (the loss module holds the critics' parameters)."""
         lm = self.updater.loss
         with torch.no_grad(), lm.qvalue_network_params[0].to_module(lm.qvalue_network):
-            out = lm.qvalue_network(td.select("observation", "action").clone())
+            out = lm.qvalue_network(td.select(self.critic_key, "action").clone())
         return float(out["state_action_value"].mean())
 
     def bc_pretrain(self, n: int) -> None:

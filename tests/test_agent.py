@@ -465,3 +465,87 @@ def test_bench_helpers():
     wall, cpu = time_updates(up, rb, blocks=3, warmup=1)
     assert wall > 0 and cpu > 0
     assert up.num_updates == 2 * (3 + 1)  # blocks of policy_delay updates
+
+
+def _asymmetric(extras=False, lr=1e-3, policy_delay=2):
+    torch.manual_seed(0)
+    spec = Composite(observation=OBS_SPEC, critic_observation=Unbounded(shape=(7,)))
+    actor = make_actor(OBS_SPEC, ACT_SPEC, hidden=(16, 16))
+    critic = make_critic(spec, ACT_SPEC, hidden=(24, 24), obs_key="critic_observation")
+    assert critic.in_keys == ["critic_observation", "action"]
+    loss = make_td3_loss(actor, critic, ACT_SPEC, gamma=GAMMA)
+    kw = dict(bc_weight=1.0, actor_l2=0.1, normalize_q=True) if extras else {}
+    up = TD3Updater(loss, lr, lr, policy_delay=policy_delay, **kw)
+    td = batch(demos=True)
+    g = torch.Generator().manual_seed(100)
+    td["critic_observation"] = torch.randn(B, 7, generator=g)
+    td["next", "critic_observation"] = torch.randn(B, 7, generator=g)
+    return up, td
+
+
+def test_asymmetric_critic_loss_and_priority_by_hand():
+    """An asymmetric critic (``obs_key="critic_observation"``, 7 features against the actor's 5):
+    y = r + g^m (1-d) min_k Q'_k(c', clip(pi'(s') + eps)) and l = sum_k (Q_k(c, a) - y)^2, with c
+    the critic's observation and s the actor's."""
+    up, td = _asymmetric()
+    lm = up.loss
+    torch.manual_seed(5)
+    noise = torch.randn(B, ACT) * SIGMA_P
+    t_actor, _ = params_of(lm.target_actor_network_params)
+    a2 = run_module(lm.actor_network, t_actor, observation=td["next", "observation"])["action"]
+    a2 = (a2 + noise.clamp(-CLIP, CLIP)).clamp(-1.0, 1.0)
+    c2, c = td["next", "critic_observation"], td["critic_observation"]
+    q_next, q = [], []
+    for k in range(2):
+        pt, _ = params_of(lm.target_qvalue_network_params, k)
+        q_next.append(run_module(lm.qvalue_network, pt, critic_observation=c2, action=a2))
+        p, _ = params_of(lm.qvalue_network_params, k)
+        q.append(run_module(lm.qvalue_network, p, critic_observation=c, action=td["action"]))
+    q_next = torch.minimum(*[v["state_action_value"].squeeze(-1) for v in q_next])
+    d = td["next", "terminated"].squeeze(-1).float()
+    y = td["next", "reward"].squeeze(-1) + GAMMA * (1 - d) * q_next
+    qs = torch.stack([v["state_action_value"].squeeze(-1) for v in q])
+    per_sample = ((qs - y) ** 2).sum(0)
+    torch.manual_seed(5)
+    out = up.update(td)
+    w = td["priority_weight"]
+    assert out["loss_qvalue"] == pytest.approx((w * per_sample).mean().item(), rel=1e-5)
+    torch.testing.assert_close(td["td_error"], (qs - y).abs().amax(0), rtol=1e-5, atol=1e-6)
+    # the actor's observation changes nothing in the critic's target but through pi'(s')
+    up2, td2 = _asymmetric()
+    td2["observation"] = torch.randn(B, OBS)
+    torch.manual_seed(5)
+    assert up2.update(td2)["loss_qvalue"] == pytest.approx(out["loss_qvalue"], rel=1e-6)
+
+
+@pytest.mark.parametrize("extras", [False, True])
+def test_asymmetric_actor_loss_and_gradient_by_hand(extras):
+    """L_pi through Q_1(c, pi(s)): the actor reads s, the critic c (module docstring of rmpl.loss)."""
+    up, td = _asymmetric(extras=extras, lr=0.0, policy_delay=1)
+    lm = up.loss
+    actor_p, a_leaves = params_of(lm.actor_network_params, grad=True)
+    a = run_module(lm.actor_network, actor_p, observation=td["observation"])["action"]
+    q1_p, _ = params_of(lm.qvalue_network_params, 0)
+    q1 = run_module(lm.qvalue_network, q1_p, critic_observation=td["critic_observation"], action=a)
+    q1 = q1["state_action_value"].squeeze(-1)
+    loss = -q1.mean()
+    if extras:
+        m = td["is_demo"].float()
+        bc = (m * ((a - td["demo_action"]) ** 2).mean(-1)).sum() / m.sum()
+        loss = loss / q1.detach().abs().mean() + 0.1 * (a**2).mean() + bc
+    loss.backward()
+    out = up.update(td)
+    assert out["loss_actor"] == pytest.approx(loss.item(), rel=1e-5)
+    for key, p in lm.actor_network_params.items(True, True):
+        if p.requires_grad:
+            torch.testing.assert_close(p.grad, a_leaves[key].grad, rtol=1e-4, atol=1e-7)
+
+
+def test_asymmetric_critic_needs_the_fast_path():
+    torch.manual_seed(0)
+    spec = Composite(observation=OBS_SPEC, critic_observation=Unbounded(shape=(7,)))
+    actor = make_actor(OBS_SPEC, ACT_SPEC, hidden=(16, 16))
+    critic = make_critic(spec, ACT_SPEC, hidden=(24, 24), obs_key="critic_observation")
+    loss = make_td3_loss(actor, critic, ACT_SPEC, gamma=GAMMA)
+    with pytest.raises(ValueError, match="asymmetric"):
+        TD3Updater(loss, fast=False)

@@ -63,3 +63,32 @@ def test_padded_observation_on_the_real_env_leaves_the_env_state_alone():
 def test_unknown_padding_is_a_usage_error():
     with pytest.raises(UsageError, match="obs.obstacle_padding"):
         observation_transforms("state", True, "mean")
+
+
+def test_privileged_critic_observation_is_the_state_observation_of_the_same_step():
+    """obs.critic=privileged (vision): ``critic_observation`` equals what an ``obs=state`` stack on
+    the same seed calls ``observation``, step by step; the actor's ``observation`` is unchanged."""
+    from rmpl.vision.vae import BetaVAE
+
+    torch.manual_seed(0)
+    vae = BetaVAE(64, 4).eval()
+    kw = dict(rmp={"baseline": True}, seed=5)
+    asym = make_stack(TaskConfig(num_obstacles=2), obs_kind="vision", relative=False, vae=vae,
+                      critic="privileged", **kw)  # fmt: skip
+    same = make_stack(TaskConfig(num_obstacles=2), obs_kind="vision", relative=False, vae=vae, **kw)
+    state = make_stack(TaskConfig(num_obstacles=2, pixels=False), obs_kind="state", relative=True,
+                       **kw)  # fmt: skip
+    assert "critic_observation" not in same.observation_spec.keys()
+    assert asym.observation_spec["critic_observation"] == state.observation_spec["observation"]
+    ta, ts, t0 = asym.reset(), state.reset(), same.reset()
+    g = torch.Generator().manual_seed(1)
+    for _ in range(4):
+        torch.testing.assert_close(ta["critic_observation"], ts["observation"])
+        torch.testing.assert_close(ta["observation"], t0["observation"])
+        act = torch.rand(7, generator=g) * 2 - 1
+        ta = asym.step(ta.set("action", act))["next"]
+        ts = state.step(ts.set("action", act))["next"]
+        t0 = same.step(t0.set("action", act))["next"]
+    check_env_specs(asym)  # after the comparison: it draws scenes from the env's RNG
+    with pytest.raises(UsageError, match="obs.critic"):
+        observation_transforms("vision", False, critic="oracle")

@@ -215,3 +215,38 @@ def test_vision_with_two_workers(tmp_path):
     assert "pixels" not in data.keys(True) and data["observation"].shape[-1] == 7 + 7 + 3 + 3 + 16
     z = data["observation"][:, -16:]
     assert z.abs().max() <= 1.0 and not torch.allclose(z[0], z[1])
+
+
+@pytest.mark.parametrize("num_envs", [1, 2])
+def test_vision_with_an_asymmetric_critic(tmp_path, num_envs):
+    """obs.critic=privileged: the replay holds the privileged state beside the latent observation,
+    for both steps of every transition; the critic reads it and the actor does not."""
+    from rmpl.vision.vae import BetaVAE, save_vae
+
+    torch.manual_seed(0)
+    path = save_vae(tmp_path / "vae.pt", BetaVAE(64, 16).eval(), {})
+    cfg = _cfg(
+        "trainer.total_steps=40",
+        "trainer.warmup_steps=20",
+        "trainer.demo_steps=0",
+        "env.horizon=16",
+        f"collector.num_envs={num_envs}",
+        f"obs.vae_checkpoint={path}",
+        "obs.critic=privileged",
+        experiment="rpl_single",
+    )
+    summary = train(cfg, tmp_path / "run")
+    assert summary["step"] >= 40  # one env ends at an episode boundary
+    data = _replay(tmp_path / "run")
+    n_obs, n_priv = 7 + 7 + 3 + 3 + 16, 53 + 12
+    assert data["observation"].shape[-1] == n_obs
+    assert data["critic_observation"].shape[-1] == n_priv
+    assert data["next", "critic_observation"].shape[-1] == n_priv
+    # the privileged state is the true one: its goal entries are the env's goal (columns 20-22)
+    assert not torch.equal(data["critic_observation"], data["next", "critic_observation"])
+    s = load_checkpoint(tmp_path / "run" / "checkpoint.pt")
+    crit = s["updater"]["loss"]
+    w0 = [v for k, v in crit.items() if k.startswith("qvalue_network_params") and "0.weight" in k]
+    assert w0 and w0[0].shape[-1] == n_priv + 7
+    actor_w0 = [v for k, v in s["actor"].items() if k.endswith("weight")][0]
+    assert actor_w0.shape[-1] == n_obs

@@ -5,3 +5,4 @@ relative: true         # add goal - x and obstacle - x (per slot) to the state
 obstacle_padding: zeros # empty obstacle slots: zeros (as the env writes them) | repeat (copies of a
                         # present obstacle: the same world, as a 3-obstacle policy has seen it; rmpl/obs.py)
 obstacle_velocity: false  # append the obstacles' velocities (9) to the state (rpl_dynamic_state: true)
+critic: same           # the critic reads "observation" (privileged already; rmpl/obs.py)

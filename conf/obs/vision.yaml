@@ -2,3 +2,7 @@
 kind: vision
 vae_checkpoint: null   # null: reuse a cached VAE with matching settings, or pretrain one first
 relative: false
+critic: same           # same: the critic reads the actor's observation (the paper) | privileged:
+                       # an asymmetric critic reading the privileged state (rmpl/obs.py; not the paper)
+obstacle_padding: zeros  # only for the privileged critic's state (conf/obs/state.yaml)
+obstacle_velocity: false

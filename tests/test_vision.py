@@ -495,6 +495,7 @@ def test_reprobe_reproduces_the_pretrain_split_and_adds_mlp_probes(tmp_path):
         assert again[k] == pytest.approx(first[k])  # the same model, the same held-out scenes
     saved = json.loads((tmp_path / "vae" / "metrics.json").read_text())
     assert "r2_mlp/goal_pos" in saved and "view/goal_pos" in saved
+    assert 0 <= saved["view/obstacle_single_with_shadow"] <= 1
 
 
 def test_camera_features_are_the_pinhole_projection():

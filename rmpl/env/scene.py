@@ -140,6 +140,11 @@ class Arena(composer.Entity):
     SIDE_CAM_POS = (0.9, -1.3, 1.0)
     SIDE_CAM_TARGET = (0.4, 0.0, 0.35)
 
+    SUN_DIR = (
+        0.2,
+        0.1,
+        -1.0,
+    )  # the light's direction; a point p casts its shadow at p - p_z d / d_z
     SHADOW_MAP = 256  # px; 64x64 frames cost ~3 ms with shadows against ~1 ms without (one core)
 
     def _build(self, shadows: bool = False):
@@ -165,7 +170,7 @@ class Arena(composer.Entity):
             conaffinity=0,
         )
         root.worldbody.add(
-            "light", name="sun", directional=True, castshadow=shadows, pos=(0, 0, 3), dir=(0.2, 0.1, -1),
+            "light", name="sun", directional=True, castshadow=shadows, pos=(0, 0, 3), dir=self.SUN_DIR,
             diffuse=(0.5, 0.5, 0.5),
         )  # fmt: skip
         root.worldbody.add(

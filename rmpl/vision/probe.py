@@ -246,7 +246,10 @@ def view_features(dataset, train_idx, val_idx, cam_pos, cam_target, goal_radius:
     in its own pixels, and a latent can exceed this number only through the scene's layout
     (obstacles are placed near the start-goal segment, and the arm and goal are visible).
     ``view/obstacle_single_with_depth`` adds the true distance to the camera (what a second
-    view or a depth image would give), a check that the features are otherwise complete."""
+    view or a depth image would give), a check that the features are otherwise complete.
+    ``view/obstacle_single_with_shadow`` adds instead the image position of the obstacle centre's
+    shadow (``p - p_z d / d_z`` for the sun's direction ``d``, ``env.shadows=true``): what the
+    obstacle's shadow on the floor adds to its own pixels."""
     out = {}
     tr, va = torch.as_tensor(train_idx), torch.as_tensor(val_idx)
     g = dataset["goal_pos"].float()
@@ -266,6 +269,14 @@ def view_features(dataset, train_idx, val_idx, cam_pos, cam_target, goal_radius:
     fd = torch.cat([fo, depth], -1)
     out["view/obstacle_single_with_depth"] = float(
         mlp_probe(fd[mtr], pos[mtr], fd[mva], pos[mva]).mean()
+    )
+    from rmpl.env.scene import Arena
+
+    sun = torch.tensor(Arena.SUN_DIR, dtype=torch.float32)
+    shadow = pos - pos[:, 2:3] * sun / sun[2]
+    fs = torch.cat([fo, camera_features(shadow, rad, cam_pos, cam_target)[:, :2]], -1)
+    out["view/obstacle_single_with_shadow"] = float(
+        mlp_probe(fs[mtr], pos[mtr], fs[mva], pos[mva]).mean()
     )
     return out
 
@@ -321,7 +332,8 @@ def main(argv: list[str] | None = None) -> None:
             f"{m.get('r2_mlp/obstacle_single', float('nan')):.3f} | from the objects' own pixels: goal "
             f"{m.get('view/goal_pos', float('nan')):.3f} obstacle(single) "
             f"{m.get('view/obstacle_single', float('nan')):.3f} (with depth "
-            f"{m.get('view/obstacle_single_with_depth', float('nan')):.3f})"
+            f"{m.get('view/obstacle_single_with_depth', float('nan')):.3f}, with its shadow "
+            f"{m.get('view/obstacle_single_with_shadow', float('nan')):.3f})"
         )
 
 

@@ -27,6 +27,19 @@ from omegaconf import DictConfig
 from rmpl.config import hydra_app, to_container
 
 
+def position_labels(data, label_weight: float) -> dict:
+    """``train_vae`` arguments of the position head (rmpl.vision.train_vae): labels (N, 3 + 3M) =
+    [goal_pos, obstacle slot positions], the mask zero on empty slots; nothing when off."""
+    if label_weight <= 0:
+        return {}
+    n = data["goal_pos"].shape[0]
+    ob = data["obstacles_pos"].float().reshape(n, -1)
+    m = data["obstacle_mask"].bool().repeat_interleave(3, dim=1)
+    labels = torch.cat([data["goal_pos"].float(), ob], 1)
+    mask = torch.cat([torch.ones(n, 3, dtype=torch.bool), m], 1)
+    return {"labels": labels, "label_mask": mask, "label_weight": label_weight}
+
+
 def pretrain(
     task,
     rmp: dict,
@@ -80,6 +93,7 @@ def pretrain(
         free_bits=float(vision.get("free_bits", 0.0)),
         num_threads=vision.get("num_threads", 2),
         groups=scene_ids(data["goal_pos"]),  # held-out images come from held-out scenes
+        **position_labels(data, float(vision.get("label_weight", 0.0))),
     )  # fmt: skip
     t_train = time.time() - t0 - t_collect
     metrics = probe_vae(model, data, hist["train_idx"], hist["val_idx"])

@@ -446,7 +446,7 @@ def test_cache_key_covers_training_settings_and_dataset_key_only_the_images():
     s0 = vae_settings(task, base)
     for k, v in [("recon_weight", "background"), ("weight_scale", 5.0), ("free_bits", 0.5),
                  ("weight_threshold", 0.3), ("beta_max", 0.1), ("lr", 3e-4), ("epochs", 4),
-                 ("batch_size", 64), ("latent_dim", 32)]:  # fmt: skip
+                 ("batch_size", 64), ("latent_dim", 32), ("label_weight", 100.0)]:  # fmt: skip
         s = vae_settings(task, {**base, k: v})
         assert cache_dir(s) != cache_dir(s0), k  # a new model setting never reuses a cached VAE
         assert dataset_dir(s) == dataset_dir(s0), k  # ... but reuses the collected images
@@ -456,6 +456,8 @@ def test_cache_key_covers_training_settings_and_dataset_key_only_the_images():
     s = vae_settings(TaskConfig(shadows=True), base)
     assert dataset_dir(s) != dataset_dir(s0) and cache_dir(s) != cache_dir(s0)
     assert "shadows" not in s0
+    # settings at their default that older caches lack leave the key alone
+    assert cache_dir(vae_settings(task, {**base, "label_weight": 0.0})) == cache_dir(s0)
     # every spelling of the plain loss is one key, also a config from before the options existed
     plain = {k: v for k, v in base.items() if k not in ("recon_weight", "weight_scale",
                                                         "weight_threshold", "free_bits")}  # fmt: skip
@@ -511,3 +513,34 @@ def test_camera_features_are_the_pinhole_projection():
     f = camera_features(right, torch.tensor([0.1]), cam, target)
     assert float(f[0, 0]) == pytest.approx(0.2 / math.sqrt(0.5), rel=1e-5)
     assert abs(float(f[0, 1])) < 1e-6
+
+
+def test_position_head_puts_the_labels_into_the_latent():
+    """label_weight > 0: z (the latent mean) carries the labelled position linearly on held-out
+    images; the same training without the head does not (a 3x3 goal on a 64x64 image)."""
+    from rmpl.vision.probe import linear_probe
+    from rmpl.vision.train_vae import train_vae
+
+    n = 400
+    x = _floor_with_object(n, seed=3)
+    red = (x[..., 0] > 200) & (x[..., 1] < 50)
+    rows = torch.arange(64, dtype=torch.float32)
+    pos = torch.stack(  # the goal's pixel centre (row, column)
+        [
+            (red.any(2) * rows).sum(1) / red.any(2).sum(1),
+            (red.any(1) * rows).sum(1) / red.any(1).sum(1),
+        ],
+        1,
+    )
+    r2 = {}
+    for lw in (0.0, 50.0):
+        m, h = train_vae(x, latent_dim=4, steps=80, batch_size=32, num_threads=1, progress=False,
+                         labels=pos, label_weight=lw, seed=0)  # fmt: skip
+        with torch.no_grad():
+            mu = m.encode(to_float_image(x))[0]
+        tr, va = h["train_idx"], h["val_idx"]
+        r2[lw] = linear_probe(mu[tr], pos[tr], mu[va], pos[va]).mean().item()
+        assert h["label_weight"] == lw
+    assert r2[50.0] > 0.6 and r2[50.0] > r2[0.0] + 0.3, r2
+    with pytest.raises(ValueError, match="labels"):
+        train_vae(x[:64], latent_dim=4, steps=1, batch_size=32, progress=False, label_weight=1.0)

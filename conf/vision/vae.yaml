@@ -20,3 +20,6 @@ dataset_size: 30000        # images
 episode_length: 20         # short Brownian episodes: many scenes
 ou_theta: 0.15
 ou_sigma: 0.6
+# Position head (not in the paper; rmpl/vision/train_vae.py): lambda of a linear head from the
+# latent mean to the collection's labels (goal and obstacle positions). 0: images alone (paper).
+label_weight: 0.0

@@ -34,6 +34,9 @@ TRAIN_DEFAULTS = {
     "weight_threshold": 0.1,
     "free_bits": 0.0,
 }
+# settings added later still: in the key only when not at their default, so that the keys of
+# VAEs cached before them stay valid
+OPTIONAL_DEFAULTS = {"label_weight": 0.0}
 
 
 def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
@@ -73,6 +76,11 @@ def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
         **({"shadows": True} if task.shadows else {}),
         **{k: vision[k] for k in keep},
         **{k: vision[k] for k in TRAIN_DEFAULTS},
+        **{
+            k: float(vision[k])
+            for k, v0 in OPTIONAL_DEFAULTS.items()
+            if float(vision.get(k, v0)) != v0
+        },
         "seed": seed,
         "split": "scene",  # held-out images come from held-out scenes (rmpl.pretrain)
     }

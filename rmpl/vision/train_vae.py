@@ -8,7 +8,16 @@ trains on it, and :func:`rmpl.vision.probe.probe_vae` evaluates on exactly those
 
 Optional (see :mod:`rmpl.vision.vae`): a foreground-weighted reconstruction loss
 (``recon_weight`` = "background" | "saturation" | "saturation_shadow", ``weight_scale``, ``weight_threshold``; the
-background is the per-pixel median of the training split) and a free-bits KL (``free_bits``).
+background is the per-pixel median of the training split), a free-bits KL (``free_bits``) and a
+position head (``label_weight`` = lambda > 0 with ``labels``; not in the paper, which trains the
+VAE on images alone): a linear map ``W mu + b`` from the latent mean to the simulator's labels
+(goal position and obstacle slot positions, standardised on the training split), trained with
+the VAE on
+
+    L_label = lambda * sum_j m_ij (W mu_i + b - y_ij)^2       (mean over the batch)
+
+``m_ij`` masks empty obstacle slots. The labels are the ones the collection records anyway; the
+held-out probes stay on held-out scenes, and the head is discarded (the policy reads z only).
 The validation figures in ``history`` are always the plain (unweighted) loss, so runs with
 different weights compare.
 
@@ -131,6 +140,9 @@ def train_vae(
     weight_threshold: float = 0.1,
     free_bits: float = 0.0,
     groups: torch.Tensor | None = None,
+    labels: torch.Tensor | None = None,
+    label_mask: torch.Tensor | None = None,
+    label_weight: float = 0.0,
 ) -> tuple[BetaVAE, dict]:
     """Train a :class:`BetaVAE` on uint8 images (N, H, W, 3), H == W a multiple of 32.
 
@@ -141,6 +153,8 @@ def train_vae(
     weights of :func:`rmpl.vision.vae.pixel_weights` ("none": the paper's plain loss);
     ``free_bits``: the free-bits KL floor per dimension in nats (0: plain KL).
     ``groups``: scene id per image; the held-out split is then whole scenes (:func:`split_indices`).
+    ``labels`` (N, L) / ``label_mask`` (N, L) bool / ``label_weight``: the position head of the
+    module docstring (off at ``label_weight = 0``).
 
     Returns ``(model, history)``; the model is in eval mode on ``device``; ``history`` has
     per-epoch lists ``epoch, step, beta, train_loss, train_recon, train_kl, val_loss,
@@ -175,7 +189,26 @@ def train_vae(
     ):
         torch.manual_seed(seed)
         model = BetaVAE(image_size=h, latent_dim=latent_dim).to(device).train()
-        opt = torch.optim.Adam(model.parameters(), lr=lr)
+        params = list(model.parameters())
+        head = None
+        if label_weight > 0:
+            if labels is None:
+                raise ValueError("label_weight > 0 needs labels")
+            y_all = torch.as_tensor(labels, dtype=torch.float32)
+            m_all = (
+                torch.ones_like(y_all, dtype=torch.bool)
+                if label_mask is None
+                else torch.as_tensor(label_mask, dtype=torch.bool)
+            )
+            y_tr, m_tr = y_all[train_idx], m_all[train_idx].float()
+            cnt = m_tr.sum(0).clamp_min(1.0)
+            mean = (y_tr * m_tr).sum(0) / cnt
+            std = (((y_tr - mean) ** 2 * m_tr).sum(0) / cnt).sqrt().clamp_min(1e-6)
+            y_tr = ((y_tr - mean) / std * m_tr).to(device)
+            m_tr = m_tr.to(device)
+            head = torch.nn.Linear(latent_dim, y_all.shape[1]).to(device)
+            params += list(head.parameters())
+        opt = torch.optim.Adam(params, lr=lr)
         gen = torch.Generator().manual_seed(seed + 1)
         train_images = images[train_idx]  # a copy in RAM (also reads a memmap once)
         val_images = images[val_idx].to(device)
@@ -199,10 +232,14 @@ def train_vae(
             for b in range(steps_per_epoch):
                 if step >= steps:
                     break
-                xb = train_images[perm[b * batch_size : (b + 1) * batch_size]].to(device)
+                idx = perm[b * batch_size : (b + 1) * batch_size]
+                xb = train_images[idx].to(device)
                 beta = betas(step)
                 wb = pixel_weights(xb, recon_weight, weight_scale, weight_threshold, background)
                 loss, parts = vae_loss(model, xb, beta, weight=wb, free_bits=free_bits)
+                if head is not None:
+                    err = (head(parts["mu"]) - y_tr[idx]).square() * m_tr[idx]
+                    loss = loss + label_weight * err.sum(1).mean()
                 opt.zero_grad(set_to_none=True)
                 loss.backward()
                 opt.step()
@@ -255,6 +292,7 @@ def train_vae(
         weight_scale=weight_scale,
         weight_threshold=weight_threshold,
         free_bits=free_bits,
+        label_weight=label_weight,
         seed=seed,
         n_train=n_train,
         n_val=len(val_idx),

@@ -222,7 +222,8 @@ def vae_loss(
 
     ``weight``: per-pixel weights broadcastable to (B, 3, H, W) (:func:`pixel_weights`); None is
     w = 1. ``free_bits``: lambda of the free-bits KL (0: the plain KL). ``parts["recon"]`` is the
-    weighted term that is optimised, ``parts["kl"]`` the plain KL (both means per image).
+    weighted term that is optimised, ``parts["kl"]`` the plain KL (both means per image),
+    ``parts["mu"]`` the latent mean (B, d), with its graph (for an auxiliary loss on it).
     """
     x = to_float_image(images)
     logits, mu, log_std, _ = model(x, sample=sample)
@@ -234,7 +235,7 @@ def vae_loss(
     kl = kl_d.sum()
     kl_term = kl_d.clamp_min(free_bits).sum() if free_bits > 0 else kl
     loss = recon + beta * kl_term
-    return loss, {"recon": recon.detach(), "kl": kl.detach()}
+    return loss, {"recon": recon.detach(), "kl": kl.detach(), "mu": mu}
 
 
 @dataclass

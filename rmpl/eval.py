@@ -228,7 +228,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
         task = task_config(env_cfg, pixels=obs_kind == "vision")
         for n in counts:
-            t = task if n is None else replace(task, num_obstacles=int(n))
+            t = task if n is None else replace(task, num_obstacles=int(n), min_obstacles=None)
             rmp = dict(tcfg["rmp"], collision=True) if cfg.policy == "oracle" else tcfg["rmp"]
             env = make_stack(
                 t,

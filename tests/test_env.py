@@ -10,7 +10,7 @@ import torch
 from torchrl.envs.utils import check_env_specs
 
 from rmpl import robot
-from rmpl.env import ConfigError, TaskConfig, make_env, validate
+from rmpl.env import OBSTACLE_FEATURES, ConfigError, TaskConfig, make_env, validate
 
 
 @pytest.fixture(scope="module")
@@ -184,6 +184,30 @@ def test_shadows_darken_the_floor_where_the_light_projects_the_obstacle():
     assert sum(v > 60 for v in darkening[True]) >= 3 and min(darkening[True]) >= 0, darkening
 
 
+def test_min_obstacles_draws_a_count_per_episode():
+    """env.min_obstacles=1 with num_obstacles=3: every count 1..3 occurs, each scene is valid
+    (true obstacles, observation slots active for exactly the present ones); without it the
+    count is fixed and the scene stream is the one fixed-count runs always had."""
+    e = make_env(seed=0, num_obstacles=3, min_obstacles=1, pixels=False)
+    counts = []
+    for _ in range(30):
+        td = e.reset()
+        n = len(e.task.active_obstacles)
+        active = td["obstacles"].view(-1, OBSTACLE_FEATURES)[:, 0] > 0.5
+        assert int(active.sum()) == n and bool(active[:n].all())
+        counts.append(n)
+    assert set(counts) == {1, 2, 3}
+    e.close()
+    a, b = (
+        make_env(seed=0, num_obstacles=2, pixels=False),
+        make_env(seed=0, num_obstacles=2, min_obstacles=2, pixels=False),
+    )
+    for _ in range(3):
+        assert torch.equal(a.reset()["obstacles"], b.reset()["obstacles"])
+    a.close()
+    b.close()
+
+
 def test_limits_enforced_under_extreme_commands():
     e = make_env(seed=4, num_obstacles=0, pixels=False, horizon=100)
     lim = robot.joint_limits()
@@ -210,6 +234,8 @@ def test_limits_enforced_under_extreme_commands():
     "kw, word",
     [
         ({"num_obstacles": 4}, "env.num_obstacles"),
+        ({"num_obstacles": 2, "min_obstacles": 3}, "env.min_obstacles"),
+        ({"min_obstacles": 1.5}, "env.min_obstacles"),
         ({"obstacle_shapes": ("cone",)}, "env.obstacle_shapes"),
         ({"image_size": 0}, "env.image_size"),
         ({"goal_radius": -0.1}, "env.goal_radius"),

@@ -1,5 +1,6 @@
 # The reach-avoid scene (docs/env.md). Every key maps 1:1 onto rmpl.env.TaskConfig.
 num_obstacles: 1
+min_obstacles: null          # null: always num_obstacles; n: a count drawn per episode from n..num_obstacles
 obstacle_shapes: [cuboid, sphere, cylinder]
 image_size: 64               # the paper uses 128; 64 is the default for speed
 shadows: false               # cast shadows from the overhead light (a depth cue; ~2 ms more per frame)

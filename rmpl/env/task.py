@@ -2,7 +2,8 @@
 
 Episode
     The arm starts near :data:`rmpl.robot.Q_HOME` (uniform joint noise), a goal is sampled in
-    the workspace box, and ``num_obstacles`` *true obstacles* are placed on the straight segment
+    the workspace box, and ``num_obstacles`` *true obstacles* (with ``min_obstacles``, a count
+    drawn uniformly per episode from ``min_obstacles..num_obstacles``) are placed on the straight segment
     from the start end-effector position to the goal (at fractions ``t`` of it, with bounded
     lateral noise), not overlapping each other, not containing the goal, and with clearance
     from every robot geom at reset.
@@ -53,6 +54,7 @@ class TaskConfig:
     """Every setting of the task, validated by :func:`validate`."""
 
     num_obstacles: int = 1
+    min_obstacles: int | None = None  # None: always num_obstacles; else uniform in [min, num]
     obstacle_shapes: tuple[str, ...] = ("cuboid", "sphere")
     image_size: int = 64
     pixels: bool = True
@@ -95,6 +97,14 @@ def validate(cfg: TaskConfig) -> None:
     if not (0 <= cfg.num_obstacles <= MAX_OBSTACLES):
         raise ConfigError(
             f"env.num_obstacles={cfg.num_obstacles} is outside the allowed range 0..{MAX_OBSTACLES}"
+        )
+    mn = cfg.min_obstacles
+    if mn is not None and not (
+        isinstance(mn, int) and not isinstance(mn, bool) and 0 <= mn <= cfg.num_obstacles
+    ):
+        raise ConfigError(
+            f"env.min_obstacles={mn!r} must be null or an integer in 0..env.num_obstacles "
+            f"({cfg.num_obstacles})"
         )
     if len(cfg.obstacle_shapes) == 0 and cfg.num_obstacles > 0:
         raise ConfigError(
@@ -190,6 +200,7 @@ class ReachAvoid(composer.Task):
         self._q_min, self._q_max = limits.q_min, limits.q_max
         self._active: list[tuple[Obstacle, np.ndarray, np.ndarray]] = []
         self._obstacle_vel = np.zeros((MAX_OBSTACLES, 3))
+        self._n_obstacles = cfg.num_obstacles
         self._renderer = None
         self._ids_ready = False
         self._ref_end = None
@@ -259,6 +270,11 @@ class ReachAvoid(composer.Task):
     def initialize_episode(self, physics, random_state):
         self._init_ids(physics)
         cfg = self.cfg
+        # a count per episode with env.min_obstacles (drawn only then: fixed-count scene streams
+        # stay what they were)
+        self._n_obstacles = cfg.num_obstacles
+        if cfg.min_obstacles is not None and cfg.min_obstacles < cfg.num_obstacles:
+            self._n_obstacles = int(random_state.randint(cfg.min_obstacles, cfg.num_obstacles + 1))
         for _ in range(1000):
             q0 = robot.Q_HOME + random_state.uniform(-cfg.start_noise, cfg.start_noise, 7)
             lim = robot.joint_limits()
@@ -319,7 +335,7 @@ class ReachAvoid(composer.Task):
     def _place_obstacles(self, physics, start, goal, rs) -> bool:
         """True obstacles on the start-goal segment; False if this scene cannot host them."""
         cfg = self.cfg
-        n = cfg.num_obstacles
+        n = self._n_obstacles
         self._active = []
         if n == 0:
             return True

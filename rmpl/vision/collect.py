@@ -45,7 +45,12 @@ def collect_brownian(
     envs = {}
     for n in range(1, MAX_OBSTACLES + 1):
         t = replace(
-            task, num_obstacles=n, pixels=True, horizon=episode_length, end_on_success=False
+            task,
+            num_obstacles=n,
+            min_obstacles=None,
+            pixels=True,
+            horizon=episode_length,
+            end_on_success=False,
         )
         envs[n] = make_stack(t, rmp=rmp, obs_kind="state", relative=False, seed=seed * 10 + n)
     H = task.image_size

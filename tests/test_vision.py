@@ -544,3 +544,23 @@ def test_position_head_puts_the_labels_into_the_latent():
     assert r2[50.0] > 0.6 and r2[50.0] > r2[0.0] + 0.3, r2
     with pytest.raises(ValueError, match="labels"):
         train_vae(x[:64], latent_dim=4, steps=1, batch_size=32, progress=False, label_weight=1.0)
+
+
+def test_position_labels_are_goal_then_obstacle_slots_masked_where_empty():
+    from rmpl.pretrain import position_labels
+
+    g = torch.Generator().manual_seed(0)
+    data = {
+        "goal_pos": torch.rand(4, 3, generator=g),
+        "obstacles_pos": torch.rand(4, 3, 3, generator=g),
+        "obstacle_mask": torch.tensor(
+            [[1, 0, 0], [1, 1, 0], [1, 1, 1], [0, 0, 0]], dtype=torch.bool
+        ),
+    }
+    assert position_labels(data, 0.0) == {}
+    out = position_labels(data, 5.0)
+    assert out["label_weight"] == 5.0 and out["labels"].shape == (4, 12)
+    assert torch.equal(out["labels"][:, :3], data["goal_pos"])
+    assert torch.equal(out["labels"][1, 6:9], data["obstacles_pos"][1, 1])
+    assert out["label_mask"][:, :3].all()
+    assert out["label_mask"][:, 3:].sum(1).tolist() == [3, 6, 9, 0]

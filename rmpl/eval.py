@@ -214,6 +214,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     trials, seed = int(cfg.eval.trials), int(cfg.eval.seed)
     if trials <= 0:
         raise UsageError(f"eval.trials={trials} must be a positive integer")
+    if float(cfg.eval.get("obstacle_noise", 0.0)) < 0:
+        raise UsageError(f"eval.obstacle_noise={cfg.eval.obstacle_noise} must be >= 0 (metres)")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -241,6 +243,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 ),
                 # part of the actor's input: always the training run's (off before it existed)
                 obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
+                obstacle_noise=float(cfg.eval.get("obstacle_noise", 0.0)),
                 vae=vae,
                 seed=seed,
             )

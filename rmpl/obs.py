@@ -130,6 +130,36 @@ class RelativeFeatures(Transform):
 CRITIC_CHOICES = ("same", "privileged")
 
 
+class ObstacleNoise(Transform):
+    """``obstacles_noisy`` = ``obstacles`` with each present obstacle's position moved by an
+    offset drawn once per episode, ``e_i ~ N(0, sigma^2 I_3)`` (a diagnostic: what a perception
+    error of that size costs a state policy; ``eval.obstacle_noise``). Only the policy's input
+    moves: the env, the teacher and the metrics keep the true ``obstacles``. A per-episode bias,
+    not per-step jitter, because a latent's error is mostly that: the same scene reads the same."""
+
+    def __init__(self, sigma: float, seed: int = 0):
+        super().__init__(in_keys=["obstacles"], out_keys=["obstacles_noisy"])
+        self.sigma = float(sigma)
+        self.gen = torch.Generator().manual_seed(int(seed))
+        self.offset = torch.zeros(MAX_OBSTACLES, 3)
+
+    def _call(self, td: TensorDictBase) -> TensorDictBase:
+        ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES)).clone()
+        ob[..., 1:4] += self.offset.to(ob) * ob[..., :1]  # empty slots stay zero
+        td.set("obstacles_noisy", ob.flatten(-2))
+        return td
+
+    def _reset(self, td, td_reset):
+        self.offset = torch.randn(MAX_OBSTACLES, 3, generator=self.gen) * self.sigma
+        return self._call(td_reset)
+
+    def transform_observation_spec(self, spec: Composite) -> Composite:
+        spec["obstacles_noisy"] = Unbounded(
+            (MAX_OBSTACLES * OBSTACLE_FEATURES,), dtype=torch.float32, device=spec.device
+        )
+        return spec
+
+
 def observation_transforms(
     kind: str,
     relative: bool,
@@ -137,6 +167,8 @@ def observation_transforms(
     obstacle_velocity: bool = False,
     critic: str = "same",
     out_key: str = "observation",
+    obstacle_noise: float = 0.0,
+    noise_seed: int = 0,
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -157,11 +189,19 @@ def observation_transforms(
             "state", True, obstacle_padding, obstacle_velocity, out_key="critic_observation"
         )
         return own + priv
+    if obstacle_noise and (kind != "state" or obstacle_padding != "zeros"):
+        raise UsageError(
+            f"eval.obstacle_noise={obstacle_noise} needs obs.kind=state with "
+            "obs.obstacle_padding=zeros (it perturbs the privileged obstacle positions)"
+        )
     if kind == "state":
         repeat = obstacle_padding == "repeat"
         ob_key = "obstacles_padded" if repeat else "obstacles"
-        keys = [*PROPRIO_KEYS, "goal_pos", ob_key]
         pre: list[Transform] = []
+        if obstacle_noise:
+            pre.append(ObstacleNoise(obstacle_noise, noise_seed))
+            ob_key = "obstacles_noisy"
+        keys = [*PROPRIO_KEYS, "goal_pos", ob_key]
         if repeat:
             pre.append(RepeatObstaclePadding(velocities=obstacle_velocity))
         if relative:

@@ -102,13 +102,15 @@ def make_stack(
     obstacle_padding: str = "zeros",
     obstacle_velocity: bool = False,
     critic: str = "same",
+    obstacle_noise: float = 0.0,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
     ``obstacle_padding``: how empty obstacle slots enter a state observation;
     ``obstacle_velocity``: whether it carries the obstacles' velocities; ``critic="privileged"``
-    (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic
-    (:mod:`rmpl.obs`)."""
+    (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic;
+    ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
+    Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic) (:mod:`rmpl.obs`)."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -122,8 +124,9 @@ def make_stack(
 
         transforms.append(VAEEncoderTransform(vae, in_key="pixels", out_key="z"))
     transforms += observation_transforms(
-        obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic
-    )
+        obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic,
+        obstacle_noise=obstacle_noise, noise_seed=seed,
+    )  # fmt: skip
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":
         from torchrl.envs import DeviceCastTransform

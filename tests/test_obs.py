@@ -92,3 +92,30 @@ def test_privileged_critic_observation_is_the_state_observation_of_the_same_step
     check_env_specs(asym)  # after the comparison: it draws scenes from the env's RNG
     with pytest.raises(UsageError, match="obs.critic"):
         observation_transforms("vision", False, critic="oracle")
+
+
+def test_obstacle_noise_is_one_offset_per_episode_on_present_obstacles_only():
+    """eval.obstacle_noise: the policy's obstacle positions move by e ~ N(0, s^2 I) drawn at each
+    reset; within an episode e is constant; the env's own obstacles never move."""
+    task = TaskConfig(num_obstacles=1, pixels=False)
+    env = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, seed=3,
+                     obstacle_noise=0.05)  # fmt: skip
+    plain = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, seed=3)
+    offsets = []
+    for _ in range(40):
+        td, t0 = env.reset(), plain.reset()
+        assert torch.equal(td["obstacles"], t0["obstacles"])  # the same scene, untouched
+        d = (td["obstacles_noisy"] - td["obstacles"]).view(MAX_OBSTACLES, OBSTACLE_FEATURES)
+        assert torch.all(d[1:] == 0) and torch.all(d[0, 4:] == 0) and torch.all(d[0, :1] == 0)
+        off = d[0, 1:4].clone()
+        td["action"] = torch.zeros(7)
+        nxt = env.step(td)["next"]
+        d2 = (nxt["obstacles_noisy"] - nxt["obstacles"]).view(MAX_OBSTACLES, OBSTACLE_FEATURES)
+        torch.testing.assert_close(d2[0, 1:4], off)  # constant within the episode
+        rel = nxt["obstacles_rel"].view(MAX_OBSTACLES, 3)[0]
+        torch.testing.assert_close(rel, nxt["obstacles_noisy"][1:4] - nxt["ee_pos"])
+        offsets.append(off)
+    std = torch.stack(offsets).std().item()
+    assert 0.035 < std < 0.065, std  # 120 draws of N(0, 0.05^2)
+    with pytest.raises(UsageError, match="eval.obstacle_noise"):
+        observation_transforms("state", True, "repeat", obstacle_noise=0.02)

@@ -2,3 +2,5 @@ trials: 50                 # the paper evaluates 50 trials
 seed: 1000000              # first evaluation scene seed; training never uses seeds >= 1e6
 obstacle_counts: null      # e.g. [1, 2, 3]: evaluate on each count (generalize_counts)
 video: false               # also write an MP4/GIF per trial from the side camera
+obstacle_noise: 0.0        # m: a state policy reads obstacle positions off by N(0, s^2) per episode
+                           # (a diagnostic: what a perception error of that size costs; rmpl/obs.py)

@@ -269,6 +269,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             groups.append({"checkpoint": str(path) if path else None, "train_seed": tcfg.get("seed"), "num_obstacles": t.num_obstacles,
                            "cell": cell, "label": label, "summary": summarize(per_trial), "per_trial": per_trial})  # fmt: skip
     result = {"experiment": cfg.name, "policy": cfg.policy, "eval_seed": seed, **aggregate(groups)}
+    noise = float(cfg.eval.get("obstacle_noise", 0.0))
+    if noise:
+        result["obstacle_noise"] = (
+            noise  # the diagnostic's perturbation (m), rmpl.obs.ObstacleNoise
+        )
     if counts != [None]:
         result["by_count"] = {
             str(n): {**summarize([t for g in groups if g["num_obstacles"] == n for t in g["per_trial"]]),

@@ -119,3 +119,23 @@ def test_obstacle_noise_is_one_offset_per_episode_on_present_obstacles_only():
     assert 0.035 < std < 0.065, std  # 120 draws of N(0, 0.05^2)
     with pytest.raises(UsageError, match="eval.obstacle_noise"):
         observation_transforms("state", True, "repeat", obstacle_noise=0.02)
+
+
+def test_noise_curve_reads_eval_files_and_draws(tmp_path):
+    import json
+
+    from rmpl.studies.noise_curve import load_points, plot
+
+    files = []
+    for s, succ in ((0.05, 0.7), (0.0, 1.0), (0.02, 0.94)):
+        d = {"success_rate": succ, "collision_rate": 1 - succ, "trials": 50}
+        if s:
+            d["obstacle_noise"] = s
+        f = tmp_path / f"e{s}.json"
+        f.write_text(json.dumps(d))
+        files.append(f)
+    pts = load_points(files)
+    assert [p["sigma"] for p in pts] == [0.0, 0.02, 0.05]  # sorted; no key = no noise
+    assert [p["success"] for p in pts] == [1.0, 0.94, 0.7]
+    out = plot(pts, tmp_path / "fig.png", {"VAE": 0.03})
+    assert all(f.stat().st_size > 1000 for f in out)

@@ -47,7 +47,7 @@ def plot(points: list[dict], out: Path, marks: dict[str, float] | None = None) -
     ax.set_ylabel("% of trials")
     ax.set_ylim(-5, 105)
     ax.grid(alpha=0.3)
-    ax.legend(loc="center right")
+    ax.legend(loc="center left")
     fig.tight_layout()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -78,6 +78,15 @@ def test_missing_or_truncated_checkpoint_is_a_clear_error(trained, tmp_path):
         run_eval(_cfg(f"checkpoint={bad}"), tmp_path)
 
 
+def test_obstacle_noise_is_recorded_and_a_negative_one_refused(trained, tmp_path):
+    small = ("debug=smoke", "eval.trials=2", "env.horizon=30", f"run={trained}")
+    res = run_eval(_cfg(*small, "eval.obstacle_noise=0.03"), tmp_path / "a")
+    assert res["obstacle_noise"] == 0.03
+    assert "obstacle_noise" not in run_eval(_cfg(*small), tmp_path / "b")
+    with pytest.raises(UsageError, match="eval.obstacle_noise"):
+        run_eval(_cfg(*small, "eval.obstacle_noise=-0.1"), tmp_path / "c")
+
+
 def test_no_run_names_the_training_command(tmp_path):
     p = subprocess.run(
         [sys.executable, "-m", "rmpl.eval", "experiment=generalize_unseen", f"hydra.run.dir={tmp_path}/e"],

@@ -214,8 +214,9 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     trials, seed = int(cfg.eval.trials), int(cfg.eval.seed)
     if trials <= 0:
         raise UsageError(f"eval.trials={trials} must be a positive integer")
-    if float(cfg.eval.get("obstacle_noise", 0.0)) < 0:
-        raise UsageError(f"eval.obstacle_noise={cfg.eval.obstacle_noise} must be >= 0 (metres)")
+    noise = float(cfg.eval.get("obstacle_noise", 0.0))  # m; rmpl.obs.ObstacleNoise (a diagnostic)
+    if noise < 0:
+        raise UsageError(f"eval.obstacle_noise={noise} must be >= 0 (metres)")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -243,7 +244,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 ),
                 # part of the actor's input: always the training run's (off before it existed)
                 obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
-                obstacle_noise=float(cfg.eval.get("obstacle_noise", 0.0)),
+                obstacle_noise=noise,
                 vae=vae,
                 seed=seed,
             )
@@ -269,11 +270,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             groups.append({"checkpoint": str(path) if path else None, "train_seed": tcfg.get("seed"), "num_obstacles": t.num_obstacles,
                            "cell": cell, "label": label, "summary": summarize(per_trial), "per_trial": per_trial})  # fmt: skip
     result = {"experiment": cfg.name, "policy": cfg.policy, "eval_seed": seed, **aggregate(groups)}
-    noise = float(cfg.eval.get("obstacle_noise", 0.0))
     if noise:
-        result["obstacle_noise"] = (
-            noise  # the diagnostic's perturbation (m), rmpl.obs.ObstacleNoise
-        )
+        result["obstacle_noise"] = noise
     if counts != [None]:
         result["by_count"] = {
             str(n): {**summarize([t for g in groups if g["num_obstacles"] == n for t in g["per_trial"]]),

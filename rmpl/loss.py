@@ -41,10 +41,10 @@ fast path (default) with the forward and backward of the two MLPs written out --
 batched matrix products over a leading dimension of 2 (``torch.baddbmm``), the actor term through
 ``Q_1`` only, no autograd graph, the fused Adam kernel without ``Optimizer.step``'s bookkeeping
 and ``torch._foreach_lerp_`` Polyak averaging; weight gradients are written in place into ``.grad``
-buffers allocated once (``out=``), and the twin's shared input is broadcast, not copied. The critic reads its own input key (``in_keys[0]`` of the critic;
-``"critic_observation"`` for an asymmetric critic, :func:`rmpl.agent.make_critic`), the actor
-its own. The tests check that both give the same losses,
-gradients and parameters, and both against TD3 computed by hand.
+buffers allocated once (``out=``), and the twin's shared input is broadcast, not copied. The
+critic reads its own input key (``in_keys[0]`` of the critic; ``"critic_observation"`` for an
+asymmetric critic, :func:`rmpl.agent.make_critic`), the actor its own. The tests check that both
+give the same losses, gradients and parameters, and both against TD3 computed by hand.
 
 The GEMMs of the 500-wide critic layers are most of the cost on CPU (about 2.5 of ~4.5 ms at batch
 64 on one core here); ``matmul_precision="bf16"`` (opt-in) runs them with bfloat16 inputs.

@@ -14,9 +14,9 @@
 
     critic_observation = the state observation above with relative=True, same step   (65, ...)
 
-for the critic alone: the simulator knows the obstacles, and a value that sees them is learnt
-from far fewer samples than one reading an imprecise latent; the actor, which is what is
-deployed, still sees only ``observation``.
+for the critic alone: the simulator knows the obstacles, so the value need not be learnt through
+an imprecise latent; the actor, which is what is deployed, still sees only ``observation``
+(one seed measured, docs/learning.md "Session 4").
 
 ``z`` comes from the frozen beta-VAE encoder transform (:mod:`rmpl.vision.transform`). The
 vectors are concatenated by TorchRL's ``CatTensors`` into the key ``"observation"``.

@@ -260,17 +260,24 @@ def test_importance_weights_enter_the_critic_gradient(fast):
     assert not torch.allclose(p.grad, torch.zeros_like(p.grad))
 
 
-@pytest.mark.parametrize("fast", [True, False])
+@pytest.mark.parametrize(
+    "fast, asymmetric", [(True, False), (False, False), (True, True)]
+)  # an asymmetric critic needs the fast path
 @pytest.mark.parametrize("extras", [False, True])
-def test_actor_loss_and_gradient_by_hand(fast, extras):
+def test_actor_loss_and_gradient_by_hand(fast, asymmetric, extras):
+    """L_pi through Q_1(c, pi(s)): the actor reads s; the critic c = s, or its own key
+    (``critic_observation``) when asymmetric (module docstring of rmpl.loss)."""
     kw = dict(bc_weight=1.0, actor_l2=0.1, normalize_q=True) if extras else {}
-    up = build(fast=fast, lr=0.0, policy_delay=1, **kw)
-    td = batch(demos=True)
+    if asymmetric:
+        up, td = _asymmetric(extras=extras, lr=0.0, policy_delay=1)
+    else:
+        up, td = build(fast=fast, lr=0.0, policy_delay=1, **kw), batch(demos=True)
+    ckey = up.loss.qvalue_network.in_keys[0]
     lm = up.loss
     actor_p, a_leaves = params_of(lm.actor_network_params, grad=True)
     a = run_module(lm.actor_network, actor_p, observation=td["observation"])["action"]
     q1_p, _ = params_of(lm.qvalue_network_params, 0)
-    q1 = run_module(lm.qvalue_network, q1_p, observation=td["observation"], action=a)
+    q1 = run_module(lm.qvalue_network, q1_p, **{ckey: td[ckey]}, action=a)
     q1 = q1["state_action_value"].squeeze(-1)
     if extras:
         m = td["is_demo"].float()
@@ -516,29 +523,6 @@ def test_asymmetric_critic_loss_and_priority_by_hand():
     td2["observation"] = torch.randn(B, OBS)
     torch.manual_seed(5)
     assert up2.update(td2)["loss_qvalue"] == pytest.approx(out["loss_qvalue"], rel=1e-6)
-
-
-@pytest.mark.parametrize("extras", [False, True])
-def test_asymmetric_actor_loss_and_gradient_by_hand(extras):
-    """L_pi through Q_1(c, pi(s)): the actor reads s, the critic c (module docstring of rmpl.loss)."""
-    up, td = _asymmetric(extras=extras, lr=0.0, policy_delay=1)
-    lm = up.loss
-    actor_p, a_leaves = params_of(lm.actor_network_params, grad=True)
-    a = run_module(lm.actor_network, actor_p, observation=td["observation"])["action"]
-    q1_p, _ = params_of(lm.qvalue_network_params, 0)
-    q1 = run_module(lm.qvalue_network, q1_p, critic_observation=td["critic_observation"], action=a)
-    q1 = q1["state_action_value"].squeeze(-1)
-    loss = -q1.mean()
-    if extras:
-        m = td["is_demo"].float()
-        bc = (m * ((a - td["demo_action"]) ** 2).mean(-1)).sum() / m.sum()
-        loss = loss / q1.detach().abs().mean() + 0.1 * (a**2).mean() + bc
-    loss.backward()
-    out = up.update(td)
-    assert out["loss_actor"] == pytest.approx(loss.item(), rel=1e-5)
-    for key, p in lm.actor_network_params.items(True, True):
-        if p.requires_grad:
-            torch.testing.assert_close(p.grad, a_leaves[key].grad, rtol=1e-4, atol=1e-7)
 
 
 def test_asymmetric_critic_needs_the_fast_path():

@@ -194,22 +194,27 @@ def test_episode_records_from_tensordicts_equal_the_base_envs(tmp_path):
                 assert a[k] == b[k], k
 
 
-def test_vision_with_two_workers(tmp_path):
-    """obs=vision: each ParallelEnv worker gets the loaded (frozen) VAE and encodes its pixels."""
+def _vision_cfg(tmp_path, num_envs: int, *extra):
+    """A 40-step rpl_single run on a saved random VAE (latent 16)."""
     from rmpl.vision.vae import BetaVAE, save_vae
 
     torch.manual_seed(0)
     path = save_vae(tmp_path / "vae.pt", BetaVAE(64, 16).eval(), {})
-    cfg = _cfg(
+    return _cfg(
         "trainer.total_steps=40",
         "trainer.warmup_steps=20",
         "trainer.demo_steps=0",
         "env.horizon=16",
-        "collector.num_envs=2",
+        f"collector.num_envs={num_envs}",
         f"obs.vae_checkpoint={path}",
+        *extra,
         experiment="rpl_single",
     )
-    summary = train(cfg, tmp_path / "run")
+
+
+def test_vision_with_two_workers(tmp_path):
+    """obs=vision: each ParallelEnv worker gets the loaded (frozen) VAE and encodes its pixels."""
+    summary = train(_vision_cfg(tmp_path, 2), tmp_path / "run")
     assert summary["step"] == 40 and summary["episode"] >= 2
     data = _replay(tmp_path / "run")
     assert "pixels" not in data.keys(True) and data["observation"].shape[-1] == 7 + 7 + 3 + 3 + 16
@@ -221,21 +226,7 @@ def test_vision_with_two_workers(tmp_path):
 def test_vision_with_an_asymmetric_critic(tmp_path, num_envs):
     """obs.critic=privileged: the replay holds the privileged state beside the latent observation,
     for both steps of every transition; the critic reads it and the actor does not."""
-    from rmpl.vision.vae import BetaVAE, save_vae
-
-    torch.manual_seed(0)
-    path = save_vae(tmp_path / "vae.pt", BetaVAE(64, 16).eval(), {})
-    cfg = _cfg(
-        "trainer.total_steps=40",
-        "trainer.warmup_steps=20",
-        "trainer.demo_steps=0",
-        "env.horizon=16",
-        f"collector.num_envs={num_envs}",
-        f"obs.vae_checkpoint={path}",
-        "obs.critic=privileged",
-        experiment="rpl_single",
-    )
-    summary = train(cfg, tmp_path / "run")
+    summary = train(_vision_cfg(tmp_path, num_envs, "obs.critic=privileged"), tmp_path / "run")
     assert summary["step"] >= 40  # one env ends at an episode boundary
     data = _replay(tmp_path / "run")
     n_obs, n_priv = 7 + 7 + 3 + 3 + 16, 53 + 12

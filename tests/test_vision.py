@@ -497,7 +497,8 @@ def test_reprobe_reproduces_the_pretrain_split_and_adds_mlp_probes(tmp_path):
         assert again[k] == pytest.approx(first[k])  # the same model, the same held-out scenes
     saved = json.loads((tmp_path / "vae" / "metrics.json").read_text())
     assert "r2_mlp/goal_pos" in saved and "view/goal_pos" in saved
-    assert 0 <= saved["view/obstacle_single_with_shadow"] <= 1
+    # (on this tiny set R^2 is ill-conditioned: one held-out scene; only its presence is checked)
+    assert isinstance(saved["view/obstacle_single_with_shadow"], float)
 
 
 def test_camera_features_are_the_pinhole_projection():
@@ -564,3 +565,27 @@ def test_position_labels_are_goal_then_obstacle_slots_masked_where_empty():
     assert torch.equal(out["labels"][1, 6:9], data["obstacles_pos"][1, 1])
     assert out["label_mask"][:, :3].all()
     assert out["label_mask"][:, 3:].sum(1).tolist() == [3, 6, 9, 0]
+
+
+def test_an_obstacles_shadow_fixes_what_its_own_pixels_leave_open():
+    """view_features on synthetic labels (no images needed): random-size obstacles seen from the
+    front camera are ambiguous along the view ray; their shadow's image position resolves it."""
+    from rmpl.env.scene import Arena, GoalMarker
+    from rmpl.vision.probe import view_features
+
+    g = torch.Generator().manual_seed(0)
+    n = 3000
+    pos = torch.stack([torch.rand(n, generator=g) * 0.35 + 0.3, torch.rand(n, generator=g) * 0.8 - 0.4,
+                       torch.rand(n, generator=g) * 0.45 + 0.15], 1)  # fmt: skip
+    size = torch.rand(n, 1, generator=g).expand(n, 3) * 0.03 + 0.03
+    data = {
+        "goal_pos": torch.rand(n, 3, generator=g),
+        "obstacle_mask": torch.tensor([[True, False, False]]).expand(n, 3),
+        "obstacles_pos": torch.stack([pos, torch.zeros_like(pos), torch.zeros_like(pos)], 1),
+        "obstacles_size": torch.stack([size, torch.zeros_like(size), torch.zeros_like(size)], 1),
+        "obstacles_shape": torch.zeros(n, 3, dtype=torch.int64),
+    }
+    out = view_features(data, torch.arange(2500), torch.arange(2500, n), Arena.FRONT_CAM_POS,
+                        Arena.FRONT_CAM_TARGET, GoalMarker.RADIUS)  # fmt: skip
+    assert out["view/obstacle_single_with_shadow"] > 0.97
+    assert out["view/obstacle_single"] < out["view/obstacle_single_with_shadow"] - 0.1

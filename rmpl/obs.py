@@ -181,6 +181,11 @@ def observation_transforms(
         raise UsageError(f"obs.obstacle_padding={obstacle_padding!r}; allowed: zeros, repeat")
     if critic not in CRITIC_CHOICES:
         raise UsageError(f"obs.critic={critic!r}; allowed: {', '.join(CRITIC_CHOICES)}")
+    if obstacle_noise and (kind != "state" or obstacle_padding != "zeros"):
+        raise UsageError(
+            f"eval.obstacle_noise={obstacle_noise} needs obs.kind=state with "
+            "obs.obstacle_padding=zeros (it perturbs the privileged obstacle positions)"
+        )
     if kind == "vision" and critic == "privileged":
         own = observation_transforms(kind, relative, obstacle_padding, obstacle_velocity)
         # the critic's state carries the relative features whatever ``relative`` says (for vision
@@ -189,11 +194,6 @@ def observation_transforms(
             "state", True, obstacle_padding, obstacle_velocity, out_key="critic_observation"
         )
         return own + priv
-    if obstacle_noise and (kind != "state" or obstacle_padding != "zeros"):
-        raise UsageError(
-            f"eval.obstacle_noise={obstacle_noise} needs obs.kind=state with "
-            "obs.obstacle_padding=zeros (it perturbs the privileged obstacle positions)"
-        )
     if kind == "state":
         repeat = obstacle_padding == "repeat"
         ob_key = "obstacles_padded" if repeat else "obstacles"

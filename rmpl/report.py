@@ -123,6 +123,20 @@ def load_run(run_dir: Path) -> Run:
     return Run(run_dir, name, seed, cfg, episodes, evals, finished)
 
 
+def clip_run(run: Run, max_step: int | None) -> Run:
+    """``run`` with its episodes and evaluations after env step ``max_step`` dropped (None: as is),
+    so that runs of different budgets are compared at the same budget. A clipped run counts as
+    partial (no ``finished`` record) when anything was dropped."""
+    if max_step is None:
+        return run
+    if max_step <= 0:
+        raise ReportError(f"--max-step={max_step} must be a positive number of env steps")
+    eps = [r for r in run.episodes if int(r["step"]) <= max_step]
+    evs = [r for r in run.evals if int(r["step"]) <= max_step]
+    cut = len(eps) < len(run.episodes) or len(evs) < len(run.evals)
+    return Run(run.path, run.name, run.seed, run.config, eps, evs, None if cut else run.finished)
+
+
 def find_runs(dirs: list[Path]) -> list[Run]:
     """Every run directory at or below ``dirs`` (deduplicated), or :class:`ReportError`."""
     seen: dict[Path, Run] = {}
@@ -625,10 +639,12 @@ def make_report(
     out_dir: Path | None = None,
     window: int = WINDOW,
     group_by: str = "experiment",
+    max_step: int | None = None,
 ) -> dict:
     """Figures + report.md for the runs at or below ``dirs``; returns paths and the table.
-    ``group_by``: see :func:`group_runs`."""
-    groups = group_runs(find_runs([Path(d) for d in dirs]), by=group_by)
+    ``group_by``: see :func:`group_runs`; ``max_step``: see :func:`clip_run`."""
+    runs = [clip_run(r, max_step) for r in find_runs([Path(d) for d in dirs])]
+    groups = group_runs(runs, by=group_by)
     out_dir = Path(out_dir or dirs[0])
     out_dir.mkdir(parents=True, exist_ok=True)
     summaries = {g.name: group_summary(g) for g in groups}
@@ -647,6 +663,7 @@ def make_report(
         "",
         "Runs: " + ", ".join(sorted({str(Path(d)) for d in dirs})),
         "",
+        *([f"Clipped at {max_step} env steps (`--max-step`).", ""] if max_step else []),
         table,
         "",
     ]
@@ -687,11 +704,15 @@ def main(argv: list[str] | None = None) -> int:
         "--group-by", default="experiment", choices=("experiment", "dir"),
         help="one curve per experiment name, or per run directory name without its seed",
     )  # fmt: skip
+    p.add_argument(
+        "--max-step", type=int, default=None,
+        help="drop every episode and evaluation after this many env steps (equal budgets)",
+    )  # fmt: skip
     args = p.parse_args(argv)
     try:
         if args.window <= 0:
             raise ReportError(f"--window={args.window} must be a positive integer")
-        res = make_report(args.dirs, args.out, args.window, args.group_by)
+        res = make_report(args.dirs, args.out, args.window, args.group_by, args.max_step)
     except ReportError as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -474,6 +474,26 @@ def test_bench_helpers():
     assert up.num_updates == 2 * (3 + 1)  # blocks of policy_delay updates
 
 
+def test_update_flops_match_torch_flop_counter():
+    """The bench's analytic FLOP count of a fast update equals what torch's FlopCounterMode counts
+    in the products the fast path actually runs (critic-only and actor steps, averaged)."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    from rmpl.bench.train import update_flops
+
+    for kw in ({}, dict(bc_weight=1.0, actor_l2=0.1)):
+        up = build(**kw)
+        td = batch(n=64, demos=bool(kw))
+        counts = []
+        for actor_step in (False, True):
+            with FlopCounterMode(display=False) as fc:
+                up._update_fast(td.clone(), actor_step)
+            counts.append(fc.get_total_flops())
+        assert counts[1] > counts[0] > 0
+        expected = counts[0] + (counts[1] - counts[0]) / up.policy_delay
+        assert update_flops(up, batch=64) == pytest.approx(expected, rel=1e-9)
+
+
 def _asymmetric(extras=False, lr=1e-3, policy_delay=2):
     torch.manual_seed(0)
     spec = Composite(observation=OBS_SPEC, critic_observation=Unbounded(shape=(7,)))

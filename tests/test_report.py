@@ -185,3 +185,24 @@ def test_group_by_dir_separates_variants_of_one_experiment(sweep, tmp_path):
     assert [(g.name, len(g.runs)) for g in groups] == [("a", 2), ("b", 1)]
     with pytest.raises(report.ReportError, match="group-by"):
         report.group_runs(found, by="seed")
+
+
+def test_clip_run_compares_runs_at_one_budget(sweep, tmp_path):
+    _, runs = sweep
+    run = report.load_run(runs[0])
+    steps = sorted({int(r["step"]) for r in run.episodes})
+    assert len(steps) >= 3 and run.finished is not None
+    cut = steps[len(steps) // 2]
+    clipped = report.clip_run(run, cut)
+    assert clipped.episodes and all(int(r["step"]) <= cut for r in clipped.episodes)
+    assert len(clipped.episodes) == sum(int(r["step"]) <= cut for r in run.episodes)
+    assert all(int(r["step"]) <= cut for r in clipped.evals)
+    assert clipped.finished is None  # something was dropped: partial
+    whole = report.clip_run(run, 10**9)
+    assert whole.episodes == run.episodes and whole.finished == run.finished
+    assert report.clip_run(run, None) is run
+    with pytest.raises(report.ReportError, match="max-step"):
+        report.clip_run(run, 0)
+    res = report.make_report([runs[0]], tmp_path / "r", max_step=cut)
+    assert f"Clipped at {cut} env steps" in (tmp_path / "r" / "report.md").read_text()
+    assert res["files"]

@@ -8,6 +8,12 @@ paper's (actor 2x100 Tanh, critic 2x500 ReLU, action 7) with a 60-wide observati
 Variants: ``torchrl`` (``TD3Loss`` + ``SoftUpdate``, the reference), ``fast`` (the default path,
 fp32) and ``bf16`` (the fast path with bfloat16 matrix-product inputs, opt-in).
 
+``td3_update_gemm_floor_ms``: the update's matrix-product FLOPs (:func:`update_flops`, from the
+layer shapes) divided by the measured rate of its largest product (``critic_gemm_gflops``): what
+the fp32 update would cost if nothing but its products ran, at that rate.
+``td3_update_non_gemm_ms`` is the rest of the CPU time (sampling, priorities, Adam, the
+element-wise kernels, Python).
+
 Timing: blocks of ``policy_delay`` consecutive updates (so the actor share is exact), one thread;
 the value is the median over blocks of the wall time per update. Other processes share this
 machine's two cores, so the thread CPU time per update (``*_cpu_ms``, the time the update
@@ -175,6 +181,45 @@ def label_ms(n: int = 100) -> float | None:
         return None
 
 
+def update_flops(updater: TD3Updater, batch: int = 64) -> float:
+    """Matrix-product FLOPs of one full fast-path update, averaged over ``policy_delay`` calls.
+
+    Counted from the layer shapes (``2 m n k`` per product), as :meth:`TD3Updater._update_fast`
+    runs them: every call, the target actor and the K target critics forward, the K online
+    critics forward, and their backward (weight products for every layer, input products for
+    the hidden ones: the last layer's is a broadcast multiply); every ``policy_delay``-th call, the actor forward, ``Q_1`` forward, its
+    input products down to the action columns, and the actor's backward."""
+    b = batch
+    crit = [tuple(w.shape) for w, _ in updater._critic_layers]  # (K, out, in)
+    act = [tuple(w.shape) for w, _ in updater._actor_layers]  # (out, in)
+    twin = sum(2 * b * k * o * i for k, o, i in crit)
+    twin_input = sum(2 * b * k * o * i for k, o, i in crit[1:-1])
+    mlp = sum(2 * b * o * i for o, i in act)
+    q1 = sum(2 * b * o * i for _, o, i in crit)
+    q1_input = sum(2 * b * o * i for _, o, i in crit[1:]) + 2 * b * crit[0][1] * act[-1][0]
+    actor_back = mlp + sum(2 * b * o * i for o, i in act[1:])
+    critic_step = mlp + 2 * twin + twin + twin_input
+    actor_step = mlp + q1 + q1_input + actor_back
+    return critic_step + actor_step / updater.policy_delay
+
+
+def gemm_gflops(k: int = 2, batch: int = 64, hidden: int = 500, reps: int = 200) -> float:
+    """Measured rate (GFLOP/s, one thread, median) of the update's dominant product: the K
+    stacked critics' hidden layer, ``baddbmm`` of (K, batch, hidden) by (K, hidden, hidden)."""
+    g = torch.Generator().manual_seed(0)
+    h = torch.randn(k, batch, hidden, generator=g)
+    w = torch.randn(k, hidden, hidden, generator=g)
+    bias = torch.randn(k, 1, hidden, generator=g)
+    for _ in range(20):
+        torch.baddbmm(bias, h, w.transpose(1, 2))
+    times = []
+    for _ in range(reps):
+        c0 = time.thread_time_ns()
+        torch.baddbmm(bias, h, w.transpose(1, 2))
+        times.append(time.thread_time_ns() - c0)
+    return 2 * k * batch * hidden * hidden / statistics.median(times)  # FLOP per ns = GFLOP/s
+
+
 def projected_sweep_minutes(
     env_ms: float, update_ms: float, runs: int = 10, steps_per_run: int = 100_000, cores: int = 2
 ) -> float:
@@ -208,6 +253,12 @@ def run(quick: bool = False, steps_per_run: int = 100_000, obs_dim: int = 60) ->
         "td3_updates_per_s": Metric(1000.0 / fast_wall, 1000.0 / TARGET_UPDATE_MS, "1/s", "min"),
         "td3_speedup_vs_torchrl": Metric(ref_wall / fast_wall, None, "x", "min"),
     }
+    # where the fp32 time goes: the products alone, at the measured rate of the largest one
+    rate = gemm_gflops(reps=50 if quick else 200)
+    floor = update_flops(variants["fast"]) / rate / 1e6
+    out["critic_gemm_gflops"] = Metric(rate, None, "GFLOP/s", "min")
+    out["td3_update_gemm_floor_ms"] = Metric(floor, None, "ms", "max")
+    out["td3_update_non_gemm_ms"] = Metric(fast_cpu - floor, None, "ms", "max")
     n_steps = 50 if quick else 300
     env = env_step_ms(n_steps, pixels=False)
     if env is not None:

@@ -65,6 +65,25 @@ def test_vl_differs_from_rpl_only_in_the_baseline_and_the_ramp(suffix):
     assert rpl.algo.q_weight_ramp > 0 and vl.algo.q_weight_ramp == 0
 
 
+def test_position_head_experiment_changes_only_the_vae():
+    """rpl_single_head = rpl_single with a different VAE (shadows, position head, 10-step
+    collection episodes): the same policy, task and training; its VAE key differs."""
+    from rmpl.config import to_container
+    from rmpl.stack import task_config
+    from rmpl.vision.cache import cache_dir, vae_settings
+
+    base, head = _compose("experiment=rpl_single"), _compose("experiment=rpl_single_head")
+    for group in ("obs", "rmp", "algo", "trainer", "eval"):
+        assert base[group] == head[group], group
+    env_diff = {k for k in base.env if base.env[k] != head.env[k]}
+    vis_diff = {k for k in base.vision if base.vision[k] != head.vision.get(k)}
+    assert env_diff == {"shadows"} and vis_diff == {"label_weight", "episode_length"}
+    sb = vae_settings(task_config(to_container(base.env), pixels=True), to_container(base.vision))
+    sh = vae_settings(task_config(to_container(head.env), pixels=True), to_container(head.vision))
+    assert sh["shadows"] and sh["label_weight"] == 100.0 and sh["episode_length"] == 10
+    assert cache_dir(sb) != cache_dir(sh)
+
+
 def test_generalization_experiments_evaluate_their_training_runs():
     c = _compose("experiment=generalize_unseen")
     assert c.eval_of == "rpl_seen_shapes" and list(c.env.obstacle_shapes) == ["cylinder"]

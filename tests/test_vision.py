@@ -23,6 +23,7 @@ from rmpl.vision.probe import (
     probe_vae,
     r2_score,
     ridge_fit,
+    ridge_predict,
 )
 from rmpl.vision.toy_scene import render_sphere_dataset
 from rmpl.vision.train_vae import evaluate, scene_ids, split_indices, train_vae
@@ -330,6 +331,13 @@ def test_probe_uses_held_out_images_and_masks(spheres):
     pos = data["obstacles_pos"][:, 0]
     ref = linear_probe(mu[one_tr], pos[one_tr], mu[one_va], pos[one_va])
     assert math.isclose(out["r2/obstacle_single"], float(ref.mean()), rel_tol=1e-6, abs_tol=1e-9)
+    # the training-scene score: the same ridge fit, scored on its own images (1 - SSE/SST there)
+    w = ridge_fit(mu[one_tr], pos[one_tr])
+    res = (pos[one_tr] - ridge_predict(w, mu[one_tr])).double()
+    fit = 1 - res.square().sum(0) / (pos[one_tr] - pos[one_tr].mean(0)).double().square().sum(0)
+    assert math.isclose(out["r2_train/obstacle_single"], float(fit.mean()), rel_tol=1e-6)
+    # on its own images a least-squares fit is never worse than the mean: R^2 >= 0
+    assert out["r2_train/goal_pos"] >= -1e-9 and out["r2_train/obstacle_single"] >= -1e-9
     assert len(out["kl_per_dim"]) == 8 and 0 <= out["active_dims"] <= 8
     assert 0.0 < out["recon_mse"] < 1.0 and out["recon_bce"] > 0
     with pytest.raises(ValueError, match="share"):

@@ -133,7 +133,9 @@ def probe_vae(
     ``r2/obstacles_pos/{s}`` per slot, ``r2/obstacle_single`` (and ``/{x,y,z}``: the obstacle
     of the images with exactly one, when >= ``min_samples`` held-out ones), ``kl_per_dim`` (held-out mean, nats), ``kl_total``,
     ``active_dims``, ``recon_bce`` (per image, summed over pixels), ``recon_mse`` (per pixel
-    in [0, 1] units), ``n_train``, ``n_val``; with ``mlp``, also ``r2_mlp/goal_pos`` and
+    in [0, 1] units), ``n_train``, ``n_val``; ``r2_train/goal_pos`` and
+    ``r2_train/obstacle_single``: the same linear probes scored on the images they were fit on
+    (far above the held-out values: the encoder overfits the training scenes); with ``mlp``, also ``r2_mlp/goal_pos`` and
     ``r2_mlp/obstacle_single``: the same targets through :func:`mlp_probe` (nonlinear).
     """
     train_idx = torch.as_tensor(train_idx, dtype=torch.long)
@@ -151,6 +153,9 @@ def probe_vae(
         g = dataset["goal_pos"].float()
         r2 = linear_probe(mu_tr, g[train_idx], mu_va, g[val_idx], lam)
         out["r2/goal_pos"] = float(r2.mean())
+        out["r2_train/goal_pos"] = float(
+            linear_probe(mu_tr, g[train_idx], mu_tr, g[train_idx], lam).mean()
+        )
         for ax, v in zip("xyz", r2.tolist()):
             out[f"r2/goal_pos/{ax}"] = v
         if mlp:
@@ -185,6 +190,10 @@ def probe_vae(
             pos = (obs * mask[..., None]).sum(1)  # the one present obstacle
             r2 = linear_probe(mu_tr[mtr], pos[train_idx][mtr], mu_va[mva], pos[val_idx][mva], lam)
             out["r2/obstacle_single"] = float(r2.mean())
+            fit = linear_probe(
+                mu_tr[mtr], pos[train_idx][mtr], mu_tr[mtr], pos[train_idx][mtr], lam
+            )
+            out["r2_train/obstacle_single"] = float(fit.mean())
             for ax, v in zip("xyz", r2.tolist()):
                 out[f"r2/obstacle_single/{ax}"] = v
             if mlp:
@@ -327,7 +336,9 @@ def main(argv: list[str] | None = None) -> None:
         m = reprobe(d)
         print(
             f"{d}: linear R^2 goal {m.get('r2/goal_pos', float('nan')):.3f} obstacle(single) "
-            f"{m.get('r2/obstacle_single', float('nan')):.3f} | MLP R^2 goal "
+            f"{m.get('r2/obstacle_single', float('nan')):.3f} (on the training scenes "
+            f"{m.get('r2_train/goal_pos', float('nan')):.3f} / "
+            f"{m.get('r2_train/obstacle_single', float('nan')):.3f}) | MLP R^2 goal "
             f"{m.get('r2_mlp/goal_pos', float('nan')):.3f} obstacle(single) "
             f"{m.get('r2_mlp/obstacle_single', float('nan')):.3f} | from the objects' own pixels: goal "
             f"{m.get('view/goal_pos', float('nan')):.3f} obstacle(single) "

@@ -187,8 +187,9 @@ def update_flops(updater: TD3Updater, batch: int = 64) -> float:
     Counted from the layer shapes (``2 m n k`` per product), as :meth:`TD3Updater._update_fast`
     runs them: every call, the target actor and the K target critics forward, the K online
     critics forward, and their backward (weight products for every layer, input products for
-    the hidden ones: the last layer's is a broadcast multiply); every ``policy_delay``-th call, the actor forward, ``Q_1`` forward, its
-    input products down to the action columns, and the actor's backward."""
+    the hidden ones: the last layer's is a broadcast multiply); every ``policy_delay``-th call,
+    the actor forward, ``Q_1`` forward, its input products down to the action columns, and the
+    actor's backward."""
     b = batch
     crit = [tuple(w.shape) for w, _ in updater._critic_layers]  # (K, out, in)
     act = [tuple(w.shape) for w, _ in updater._actor_layers]  # (out, in)

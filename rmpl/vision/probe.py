@@ -135,8 +135,9 @@ def probe_vae(
     ``active_dims``, ``recon_bce`` (per image, summed over pixels), ``recon_mse`` (per pixel
     in [0, 1] units), ``n_train``, ``n_val``; ``r2_train/goal_pos`` and
     ``r2_train/obstacle_single``: the same linear probes scored on the images they were fit on
-    (far above the held-out values: the encoder overfits the training scenes); with ``mlp``, also ``r2_mlp/goal_pos`` and
-    ``r2_mlp/obstacle_single``: the same targets through :func:`mlp_probe` (nonlinear).
+    (their gap to the held-out values measures how much the encoder overfits its training
+    scenes); with ``mlp``, also ``r2_mlp/goal_pos`` and ``r2_mlp/obstacle_single``: the same
+    targets through :func:`mlp_probe` (nonlinear).
     """
     train_idx = torch.as_tensor(train_idx, dtype=torch.long)
     val_idx = torch.as_tensor(val_idx, dtype=torch.long)

@@ -48,6 +48,18 @@ give the same losses, gradients and parameters, and both against TD3 computed by
 
 The GEMMs of the 500-wide critic layers are most of the cost on CPU (about 2.5 of ~4.5 ms at batch
 64 on one core here); ``matmul_precision="bf16"`` (opt-in) runs them with bfloat16 inputs.
+
+Subnormal floats. A ReLU unit that stays inactive gets exactly zero gradients, and Adam's first
+moment of its weights then decays as ``m <- beta_1 m`` (0.9 per update): after about 800 updates
+it falls below ``2^-126 ~ 1.2e-38`` into the subnormal range, where x86 CPUs take a microcode
+assist for every operation. In a real run (``sweeps/study/abl_default_s1``, 60k steps) 41 % of the
+critics' hidden-layer ``exp_avg`` entries were subnormal, and the fused Adam step on such a
+state ran about 8x slower than on a fresh one. With ``flush_denormal=True`` (default) every update
+runs with the CPU's flush-to-zero / denormals-are-zero modes on (``torch.set_flush_denormal``,
+restored afterwards): a subnormal reads and writes as 0. What that changes numerically is below
+anything Adam can express: such an ``m`` moves its weight by at most ``lr m / (sqrt(v) + eps) <
+1e-3 * 1.2e-38 / 1e-8 ~ 1e-33``, far under a weight's rounding step. It is a CPU setting; CUDA
+is unaffected.
 """
 
 from __future__ import annotations
@@ -69,6 +81,14 @@ from rmpl.memory import sample_batch, write_priorities
 __all__ = ["TD3Updater", "make_td3_loss"]
 
 _DISTANCE = {"l2": F.mse_loss, "l1": F.l1_loss, "smooth_l1": F.smooth_l1_loss}
+
+# a subnormal double and 1.0 as variables (a literal product would be folded at compile time)
+_SUBNORMAL, _ONE = 1e-310, 1.0
+
+
+def flush_denormal_enabled() -> bool:
+    """Whether this thread's CPU flushes subnormals to zero now (DAZ: a subnormal reads as 0)."""
+    return _SUBNORMAL * _ONE == 0.0
 
 
 def _fresh_copy(critic: TensorDictModule) -> TensorDictModule:
@@ -290,6 +310,8 @@ class TD3Updater:
         fast: functional fast path (needs ``ActorNet``/``CriticNet`` from :mod:`rmpl.agent`);
             ``False`` runs ``TD3Loss.value_loss``/``actor_loss`` and ``SoftUpdate`` instead.
         priority_key, weight_key: where priorities are written and IS weights read.
+        flush_denormal: run each update with flush-to-zero on (module docstring, "Subnormal
+            floats"; about 8x faster Adam steps late in a run); the caller's setting is restored.
         matmul_precision: ``"ieee"`` (fp32, default) or ``"bf16"``: during the update, oneDNN
             rounds the inputs of fp32 matrix products to bfloat16 (fp32 accumulation and
             outputs, about 0.2 % relative error per product; parameters, gradients and Adam stay
@@ -312,6 +334,7 @@ class TD3Updater:
         fast: bool = True,
         priority_key: str = "td_error",
         weight_key: str = "priority_weight",
+        flush_denormal: bool = True,
         matmul_precision: str = "ieee",
     ) -> None:
         if loss_module.reduction != "none" or loss_module.use_prioritized_weights is not False:
@@ -332,6 +355,7 @@ class TD3Updater:
         if matmul_precision not in ("ieee", "bf16"):
             raise ValueError(f"matmul_precision must be 'ieee' or 'bf16', got {matmul_precision!r}")
         self.matmul_precision = matmul_precision
+        self.flush_denormal = bool(flush_denormal)
 
         lm = loss_module
         self._actor_params = [
@@ -409,22 +433,29 @@ class TD3Updater:
         self.num_updates += 1
         delayed = self.num_updates % self.policy_delay == 0
         step = self._update_fast if self.fast else self._update_reference
-        if self.matmul_precision == "ieee":
-            out = step(batch, actor and delayed)
-        else:
-            flags = torch.backends.mkldnn.matmul
-            prev = flags.fp32_precision
-            flags.fp32_precision = self.matmul_precision
-            try:
+        ftz = self.flush_denormal and not flush_denormal_enabled()
+        if ftz:
+            torch.set_flush_denormal(True)
+        try:
+            if self.matmul_precision == "ieee":
                 out = step(batch, actor and delayed)
-            finally:
-                flags.fp32_precision = prev
-        if delayed and not actor:
-            with torch.no_grad():
-                if self.fast:
-                    self._polyak()
-                elif self._soft is not None:
-                    self._soft.step()
+            else:
+                flags = torch.backends.mkldnn.matmul
+                prev = flags.fp32_precision
+                flags.fp32_precision = self.matmul_precision
+                try:
+                    out = step(batch, actor and delayed)
+                finally:
+                    flags.fp32_precision = prev
+            if delayed and not actor:
+                with torch.no_grad():
+                    if self.fast:
+                        self._polyak()
+                    elif self._soft is not None:
+                        self._soft.step()
+        finally:
+            if ftz:
+                torch.set_flush_denormal(False)
         return out
 
     def train_step(self, replay, actor: bool = True) -> dict[str, float]:

@@ -553,3 +553,64 @@ def test_asymmetric_critic_needs_the_fast_path():
     loss = make_td3_loss(actor, critic, ACT_SPEC, gamma=GAMMA)
     with pytest.raises(ValueError, match="asymmetric"):
         TD3Updater(loss, fast=False)
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_updates_flush_subnormal_adam_moments_and_restore_the_mode(fast):
+    """A dead unit's Adam first moment decays as m <- 0.9 m into subnormal floats; updates run
+    with flush-to-zero (the subnormal is read and written as 0) and leave the caller's mode as
+    it was. Without it the subnormal survives the step, scaled by beta_1."""
+    from rmpl.loss import flush_denormal_enabled
+
+    tiny = torch.finfo(torch.float32).tiny
+    kept = []
+    for flush in (True, False):
+        up = build(fast=fast, policy_delay=1, flush_denormal=flush)
+        up.update(batch())  # initialises Adam's state
+        p = up._critic_params[0]
+        m = up.critic_optim.state[p]["exp_avg"]
+        m.view(-1)[0] = tiny / 4  # subnormal
+        # a zero gradient for that entry: its input column is always 0 (as an empty slot is)
+        td = batch(seed=2)
+        td["observation"][:, 0] = 0.0
+        td["next", "observation"][:, 0] = 0.0
+        assert m.shape[-1] == OBS + ACT  # (K, out, in): entry (0, 0, 0) reads column 0
+        assert not flush_denormal_enabled()
+        up.update(td)
+        assert not flush_denormal_enabled()  # restored
+        kept.append(float(m.view(-1)[0]))
+    assert kept[0] == 0.0
+    assert kept[1] == pytest.approx(0.9 * tiny / 4, rel=1e-2)
+    torch.set_flush_denormal(True)
+    try:
+        build(fast=fast).update(batch())
+        assert flush_denormal_enabled()  # a caller's own flush mode is left on
+    finally:
+        torch.set_flush_denormal(False)
+
+
+def test_flush_to_zero_leaves_a_fresh_run_unchanged():
+    """On fresh networks nothing is subnormal yet: flush on or off, the same parameters."""
+    runs = []
+    for flush in (True, False):
+        torch.manual_seed(3)
+        rb = make_replay(capacity=200, batch_size=16, seed=3)
+        rb.extend(batch(seed=3, weights=False, n=100))
+        up = build(seed=3, flush_denormal=flush)
+        for _ in range(12):
+            up.train_step(rb)
+        runs.append(up.loss.state_dict())
+    assert all(torch.equal(runs[0][k], runs[1][k]) for k in runs[0])
+
+
+def test_bench_subnormal_fraction():
+    from rmpl.bench.train import subnormal_fraction
+
+    up = build()
+    up.update(batch())
+    assert subnormal_fraction(up) == 0.0
+    p = up._critic_params[0]
+    m = up.critic_optim.state[p]["exp_avg"]
+    m.view(-1)[:3] = torch.finfo(torch.float32).tiny / 8
+    n = sum(up.critic_optim.state[q]["exp_avg"].numel() for q in up._critic_params)
+    assert subnormal_fraction(up) == pytest.approx(3 / n)

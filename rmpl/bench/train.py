@@ -14,6 +14,13 @@ the fp32 update would cost if nothing but its products ran, at that rate.
 ``td3_update_non_gemm_ms`` is the rest of the CPU time (sampling, priorities, Adam, the
 element-wise kernels, Python).
 
+``td3_update_aged_ms``: the same fp32 update after 3000 further updates without flush-to-zero
+(``critic_adam_subnormal_frac``: the share of the critics' Adam first moments that have decayed
+into subnormal floats by then, rmpl.loss "Subnormal floats"), timed with flush-to-zero (the
+default since session 6); ``td3_update_aged_subnormal_cpu_ms``: that state without it
+(``TD3Updater(flush_denormal=False)``). ``--checkpoint PATH`` (a ``checkpoint.pt`` of a real run)
+adds the same pair, ``ckpt_*``, in that run's saved networks and Adam state, on random batches.
+
 Timing: blocks of ``policy_delay`` consecutive updates (so the actor share is exact), one thread;
 the value is the median over blocks of the wall time per update. Other processes share this
 machine's two cores, so the thread CPU time per update (``*_cpu_ms``, the time the update
@@ -24,7 +31,7 @@ actually ran) is reported alongside; the two differ when the core was contended.
 min) adds measured CPU times: one step of the image training stack (``rmpl.stack.make_stack``:
 env + 64x64 render + RMPflow transform + the beta-VAE encoder transform, zero residual), the
 exploration policy's forward, one oracle-residual label (the recipe labels every step,
-``trainer.label_online``) and one fast update. ``projected_sweep_A_state_min``: the same with
+``trainer.label_online``) and one fast update in the aged state (``td3_update_aged_cpu_ms``). ``projected_sweep_A_state_min``: the same with
 the privileged-state stack and without the label. Replay writes, n-step bookkeeping, logging
 and the periodic evaluations are not counted (with ``trainer.eval_every=5000`` and 20
 evaluation episodes these add up to ~0.5 extra env steps, without updates, per training step).
@@ -181,6 +188,17 @@ def label_ms(n: int = 100) -> float | None:
         return None
 
 
+def subnormal_fraction(updater: TD3Updater) -> float:
+    """Fraction of the critics' Adam first-moment entries that are subnormal (0 < |m| < 2^-126)."""
+    tiny = torch.finfo(torch.float32).tiny
+    n = sub = 0
+    for p in updater._critic_params:
+        m = updater.critic_optim.state[p]["exp_avg"]
+        sub += int(((m != 0) & (m.abs() < tiny)).sum())
+        n += m.numel()
+    return sub / max(n, 1)
+
+
 def update_flops(updater: TD3Updater, batch: int = 64) -> float:
     """Matrix-product FLOPs of one full fast-path update, averaged over ``policy_delay`` calls.
 
@@ -228,8 +246,39 @@ def projected_sweep_minutes(
     return runs * steps_per_run * (env_ms + update_ms) / cores / 60_000.0
 
 
-def run(quick: bool = False, steps_per_run: int = 100_000, obs_dim: int = 60) -> dict[str, Metric]:
+def time_with_and_without_flush(updater: TD3Updater, replay, blocks: int):
+    """(wall, CPU) ms per update of ``updater``'s current state, first without flush-to-zero,
+    then with it (in that order: flushing rewrites the subnormals as zeros)."""
+    updater.flush_denormal = False
+    sub = time_updates(updater, replay, blocks, warmup=0)
+    updater.flush_denormal = True
+    return sub, time_updates(updater, replay, blocks, warmup=0)
+
+
+def updater_from_checkpoint(path) -> TD3Updater:
+    """A fast updater with the networks and optimiser state of a training checkpoint
+    (``checkpoint.pt`` / ``best.pt`` of an ``rmpl.train`` run; the actor and critic must read
+    the same observation). Raises ``ValueError`` with one line if the file is not one."""
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=False)["updater"]
+        loss = state["loss"]
+        w_a = loss["actor_network_params.module.layers.0.weight"]
+        w_q = loss["qvalue_network_params.module.layers.0.weight"]
+        n_act = loss["max_action"].numel()
+    except Exception as e:  # any unreadable file: one line, not a traceback
+        raise ValueError(f"--checkpoint {path}: not a readable rmpl.train checkpoint ({e})") from e
+    if w_q.shape[-1] != w_a.shape[1] + n_act:
+        raise ValueError(f"--checkpoint {path}: an asymmetric critic; the bench times one obs")
+    up = make_updater(w_a.shape[1], n_act)
+    up.load_state_dict(state)
+    return up
+
+
+def run(
+    quick: bool = False, steps_per_run: int = 100_000, obs_dim: int = 60, checkpoint=None
+) -> dict[str, Metric]:
     torch.set_num_threads(1)
+    saved = None if checkpoint is None else updater_from_checkpoint(checkpoint)  # fail first
     blocks = 30 if quick else 150
     replay = _filled_replay(5_000 if quick else 50_000, obs_dim, 7, capacity=300_000)
     variants = {
@@ -254,6 +303,26 @@ def run(quick: bool = False, steps_per_run: int = 100_000, obs_dim: int = 60) ->
         "td3_updates_per_s": Metric(1000.0 / fast_wall, 1000.0 / TARGET_UPDATE_MS, "1/s", "min"),
         "td3_speedup_vs_torchrl": Metric(ref_wall / fast_wall, None, "x", "min"),
     }
+    # late in a run: after `age` updates Adam's moments of dead ReLU units are subnormal
+    # (rmpl.loss, "Subnormal floats"); the same state timed without, then with, flush-to-zero
+    # (in that order: flushing rewrites the subnormals as zeros)
+    aged = variants["fast"]
+    aged.flush_denormal = False  # as every run did before session 6: let them accumulate
+    for _ in range(1000 if quick else 3000):
+        aged.train_step(replay)
+    out["critic_adam_subnormal_frac"] = Metric(subnormal_fraction(aged), None, "", "max")
+    sub, ftz = time_with_and_without_flush(aged, replay, blocks)
+    out["td3_update_aged_ms"] = Metric(ftz[0], TARGET_UPDATE_MS, "ms", "max")
+    out["td3_update_aged_cpu_ms"] = Metric(ftz[1], TARGET_UPDATE_MS, "ms", "max")
+    out["td3_update_aged_subnormal_cpu_ms"] = Metric(sub[1], None, "ms", "max")
+    run_update_ms = ftz[1]  # what an update costs in a run, for the projections below
+    if saved is not None:  # the same, in a real run's saved networks and Adam state
+        n_obs = saved._actor_layers[0][0].shape[1]
+        saved_replay = _filled_replay(5_000, n_obs, saved._loc.numel(), capacity=300_000)
+        out["ckpt_critic_adam_subnormal_frac"] = Metric(subnormal_fraction(saved), None, "", "max")
+        sub_c, ftz_c = time_with_and_without_flush(saved, saved_replay, blocks)
+        out["ckpt_td3_update_cpu_ms"] = Metric(ftz_c[1], TARGET_UPDATE_MS, "ms", "max")
+        out["ckpt_td3_update_subnormal_cpu_ms"] = Metric(sub_c[1], None, "ms", "max")
     # where the fp32 time goes: the products alone, at the measured rate of the largest one
     rate = gemm_gflops(reps=50 if quick else 200)
     floor = update_flops(variants["fast"]) / rate / 1e6
@@ -277,7 +346,7 @@ def run(quick: bool = False, steps_per_run: int = 100_000, obs_dim: int = 60) ->
         step_ms = env[1]
     else:
         return out
-    sweep = projected_sweep_minutes(step_ms, fast_cpu, steps_per_run=steps_per_run)
+    sweep = projected_sweep_minutes(step_ms, run_update_ms, steps_per_run=steps_per_run)
     out["projected_sweep_A_state_min"] = Metric(sweep, None, "min", "max")
     # Experiment A as the issue states it: image observations, and the recipe's teacher
     # labelling every step (trainer.label_online); evaluations come on top (module docstring)
@@ -288,6 +357,6 @@ def run(quick: bool = False, steps_per_run: int = 100_000, obs_dim: int = 60) ->
         img_ms = pix[1] + pix[2] + (lab or 0.0)
         if lab is not None:
             out["teacher_label_cpu_ms"] = Metric(lab, None, "ms", "max")
-        sweep = projected_sweep_minutes(img_ms, fast_cpu, steps_per_run=steps_per_run)
+        sweep = projected_sweep_minutes(img_ms, run_update_ms, steps_per_run=steps_per_run)
         out["projected_sweep_A_min"] = Metric(sweep, 90.0, "min", "max")
     return out

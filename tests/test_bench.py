@@ -1,0 +1,73 @@
+"""``python -m rmpl.bench``: the checkpoint option of the train suite and its bad-input errors."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
+
+from rmpl.bench.train import (
+    subnormal_fraction,
+    time_with_and_without_flush,
+    updater_from_checkpoint,
+)
+from rmpl.memory import make_replay
+from rmpl.train import train
+
+CONF = str(Path(__file__).resolve().parent.parent / "conf")
+
+
+def _bench(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "rmpl.bench", *args], capture_output=True, text=True, timeout=120
+    )
+
+
+def test_updater_from_a_real_checkpoint(tmp_path):
+    overrides = ["experiment=rpl_single_paper_state", "debug=smoke", "trainer.total_steps=120",
+                 "trainer.warmup_steps=60", "trainer.eval_every=100000", "trainer.eval_episodes=1",
+                 "trainer.record_every=0", "trainer.record_eval=false", "trainer.progress=false",
+                 "env.horizon=40"]  # fmt: skip
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("config", overrides=overrides)
+    train(cfg, tmp_path)
+    up = updater_from_checkpoint(tmp_path / "checkpoint.pt")
+    saved = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["updater"]
+    for k, v in up.loss.state_dict().items():
+        assert torch.equal(v, saved["loss"][k]), k
+    assert up.num_updates == saved["num_updates"] > 0
+    assert 0.0 <= subnormal_fraction(up) < 1.0
+    n_obs = up._actor_layers[0][0].shape[1]
+    rb = make_replay(capacity=100, batch_size=16, seed=0)
+
+    rb.extend(
+        TensorDict(
+            {
+                "observation": torch.randn(50, n_obs),
+                "action": torch.zeros(50, 7),
+                "next": {
+                    "observation": torch.randn(50, n_obs),
+                    "reward": torch.zeros(50, 1),
+                    "done": torch.zeros(50, 1, dtype=torch.bool),
+                    "terminated": torch.zeros(50, 1, dtype=torch.bool),
+                },
+            },
+            batch_size=[50],
+        )
+    )
+    (sub_wall, _), (ftz_wall, _) = time_with_and_without_flush(up, rb, blocks=2)
+    assert sub_wall > 0 and ftz_wall > 0 and up.flush_denormal
+
+
+def test_bench_checkpoint_errors(tmp_path):
+    r = _bench("rmp", "--checkpoint", str(tmp_path / "x.pt"))
+    assert r.returncode == 2 and "train suite only" in r.stderr
+    r = _bench("train", "--checkpoint", str(tmp_path / "missing.pt"))
+    assert r.returncode == 2 and "no such file" in r.stderr
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    r = _bench("train", "--quick", "--checkpoint", str(junk))
+    assert r.returncode == 2 and "not a readable rmpl.train checkpoint" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -39,7 +39,7 @@ hydra:
         item_sep: ","
         exclude_keys: [experiment, checkpoint, run, record, hydra.launcher.n_jobs, trainer.progress]
   run:
-    dir: outputs/${hydra:job.name}/${name}/${oc.select:hydra.job.override_dirname,default}
+    dir: outputs/${hydra:job.name}/${name}/${rmpl_job_dir:${oc.select:hydra.job.override_dirname,default},${run},${checkpoint}}
   sweep:
     dir: sweeps/${name}
     subdir: ${hydra.job.override_dirname}

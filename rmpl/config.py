@@ -98,8 +98,30 @@ def check_experiment_names(argv: list[str]) -> None:
                     raise UsageError(f"experiment={name} is unknown; known: {', '.join(known)}")
 
 
+def job_dirname(overrides: str, run: str | None = None, checkpoint: str | None = None) -> str:
+    """A job's directory name: its overrides (Hydra's ``override_dirname``), then the run or
+    checkpoint an evaluation reads (``run=sweeps+study+x_s0``: the path with ``/`` as ``+``), so
+    that evaluations of different runs get directories of their own. Paths outside the working
+    directory keep their last three components."""
+    parts = [overrides] if overrides else []
+    for key, path in (("run", run), ("checkpoint", checkpoint)):
+        if path:
+            p = Path(str(path))
+            try:
+                p = p.resolve().relative_to(Path.cwd().resolve())
+            except ValueError:
+                p = Path(*p.resolve().parts[-3:])
+            parts.append(f"{key}={'+'.join(p.parts)}")
+    return ",".join(parts)
+
+
 def register_resolvers() -> None:
-    """Custom OmegaConf resolvers (none needed yet; kept as the single place to add them)."""
+    """Custom OmegaConf resolvers: ``rmpl_job_dir`` (:func:`job_dirname`, conf/config.yaml)."""
+    OmegaConf.register_new_resolver(
+        "rmpl_job_dir",
+        lambda o, r=None, c=None: job_dirname(o or "", r, c),
+        replace=True,
+    )
 
 
 def run_entry(hydra_main: Callable[[], object], job_name: str | None = None) -> None:

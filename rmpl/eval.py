@@ -13,13 +13,18 @@ geometry) and a zero residual.
 Writes ``eval.json`` (``trials``, ``success_rate``, ``near_goal_rate``, ``failure_rate``,
 ``collision_rate``, ..., ``per_trial``, ``per_checkpoint``, ``across_seeds`` mean/std,
 ``by_count`` with ``eval.obstacle_counts``) into its own output directory and a copy beside each
-checkpoint, and prints a table.
+checkpoint, and prints a table. The output directory is named from the overrides and the run or
+checkpoint evaluated (``outputs/eval/NAME/eval.trials=50,run=sweeps+study+x_s0``), so that
+evaluations of different runs never share one. The copy is ``eval_NAME.json`` when the evaluation
+ran with the experiment's own settings, and ``eval_NAME,KEY=VALUE,....json`` listing every
+setting (``policy``, ``eval``, ``env``, ``rmp``, ``obs``) that differed otherwise
+(:func:`settings_tag`): a diagnostic evaluation (``eval.obstacle_noise=0.05``, ``debug=smoke``)
+never overwrites the canonical one.
 """
 
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,7 +33,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
 
-from rmpl.config import UsageError, hydra_app, to_container
+from rmpl.config import CONF_DIR, UsageError, hydra_app, to_container
 
 POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")
@@ -204,6 +209,50 @@ def table(rows: list[tuple[str, dict]]) -> str:
     return "\n".join(lines)
 
 
+SETTINGS = ("policy", "eval", "env", "rmp", "obs")  # what an evaluation's numbers depend on
+
+
+def _flatten(node, prefix: str = "") -> dict:
+    if isinstance(node, dict):
+        out = {}
+        for k, v in node.items():
+            out.update(_flatten(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: node}
+
+
+def _experiment_defaults(name: str) -> DictConfig:
+    """The composed config of ``experiment=name`` without any other override."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    overrides = (
+        [f"experiment={name}"] if (CONF_DIR / "experiment" / f"{name}.yaml").exists() else []
+    )
+    if GlobalHydra.instance().is_initialized():  # inside the Hydra app
+        return compose("config", overrides=overrides)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        return compose("config", overrides=overrides)
+
+
+def _item(v) -> str:
+    """A value as it reads in a file name (``/`` as ``+``)."""
+    text = v if isinstance(v, str) else json.dumps(v, separators=(",", ":"))
+    return text.replace("/", "+")
+
+
+def settings_tag(cfg: DictConfig) -> str:
+    """The evaluation settings of ``cfg`` that differ from its experiment's own, as sorted
+    ``key=value`` items joined by ``,`` ('' when there are none)."""
+    ref = _experiment_defaults(str(cfg.name))
+    a = _flatten({k: to_container(cfg[k]) if isinstance(cfg[k], DictConfig) else cfg[k]
+                  for k in SETTINGS if k in cfg})  # fmt: skip
+    b = _flatten({k: to_container(ref[k]) if isinstance(ref[k], DictConfig) else ref[k]
+                  for k in SETTINGS if k in ref})  # fmt: skip
+    diff = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+    return ",".join(f"{k}={_item(a.get(k))}" for k in diff)
+
+
 def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     from rmpl.heuristic import HeuristicResidual
     from rmpl.rollout import summarize
@@ -291,12 +340,16 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     ]
     result["per_trial"] = [{**t, "group": g["label"]} for g in groups for t in g["per_trial"]]
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "eval.json").write_text(json.dumps(result, indent=2, default=float))
+    text = json.dumps(result, indent=2, default=float)
+    (out_dir / "eval.json").write_text(text)
+    tag = settings_tag(cfg)
+    copy_name = f"eval_{cfg.name}{',' + tag if tag else ''}.json"
     for g in groups:
-        if g["checkpoint"]:
-            shutil.copy(
-                out_dir / "eval.json", Path(g["checkpoint"]).parent / f"eval_{cfg.name}.json"
-            )
+        if g["checkpoint"]:  # from memory: another evaluation may be writing out_dir meanwhile
+            dst = Path(g["checkpoint"]).parent / copy_name
+            tmp = dst.with_name(dst.name + ".tmp")
+            tmp.write_text(text)
+            tmp.replace(dst)
     rows = [(g["label"], g["summary"]) for g in groups] + [("ALL", result)]
     print(table(rows))
     acr = result["across_seeds"]

@@ -41,6 +41,7 @@ import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
 TERMS = ("r_collide", "r_goal", "r_dist", "r_ctrl")
+RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")  # eval.json keys
 FIGURES = ("reward", "success", "reward_terms", "diagnostics")
 WINDOW = 20
 GRID = 200
@@ -66,6 +67,7 @@ class Run:
     episodes: list[dict]
     evals: list[dict]
     finished: dict | None = None
+    heldout: dict[str, dict] = field(default_factory=dict)  # eval_NAME.json copies, by NAME
 
     @property
     def steps(self) -> int:
@@ -120,7 +122,24 @@ def load_run(run_dir: Path) -> Run:
             finished = {}
     episodes = read_jsonl(run_dir / "episodes.jsonl", "episode")
     evals = read_jsonl(run_dir / "evals.jsonl", "step")
-    return Run(run_dir, name, seed, cfg, episodes, evals, finished)
+    return Run(run_dir, name, seed, cfg, episodes, evals, finished, read_heldout(run_dir))
+
+
+def read_heldout(run_dir: Path) -> dict[str, dict]:
+    """The canonical ``rmpl.eval`` copies beside a run's checkpoint (``eval_NAME.json``: the
+    experiment's own evaluation settings; tagged diagnostic copies, ``eval_NAME,...json``, are
+    left out), by NAME; an unreadable file is skipped."""
+    out = {}
+    for f in sorted(run_dir.glob("eval_*.json")):
+        if "," in f.stem:
+            continue
+        try:
+            data = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        if isinstance(data, dict) and "success_rate" in data:
+            out[f.stem[len("eval_") :]] = data
+    return out
 
 
 def clip_run(run: Run, max_step: int | None) -> Run:
@@ -601,8 +620,31 @@ def group_summary(g: Group) -> dict:
         f"episodes to eval success >= {SUCCESS_TARGET}": (
             f"{np.mean(got):.0f} ({len(got)}/{len(reach)} seeds)" if got else "never"
         ),
+        **heldout_rows(g),
         "_final_success": float(np.mean([e["success_rate"] for e in last])) if last else None,
     }
+
+
+def heldout_rows(g: Group) -> dict[str, str]:
+    """Rows from the held-out evaluations (``rmpl.eval`` on the final checkpoint): per eval
+    name, success / near goal / failure / collision as mean ± std across the seeds that have one,
+    and success per obstacle count where the evaluation has counts."""
+    rows: dict[str, str] = {}
+    names = sorted({n for r in g.runs for n in r.heldout})
+    for name in names:
+        docs = [r.heldout[name] for r in g.runs if name in r.heldout]
+        trials = sorted({int(d.get("trials", 0)) for d in docs})
+        seeds = f"{len(docs)} seed{'s' if len(docs) != 1 else ''}"
+        head = f"held-out `{name}` ({'/'.join(map(str, trials))} trials, {seeds})"
+        for key, label in zip(RATES, ("success", "near goal", "failure", "collision")):
+            rows[f"{head} {label}"] = _pm([d.get(key) for d in docs])
+        counts = sorted({c for d in docs for c in d.get("by_count", {})}, key=int)
+        for c in counts:
+            vals = [
+                d["by_count"][c].get("success_rate") for d in docs if c in d.get("by_count", {})
+            ]
+            rows[f"{head} success, {c} obstacle(s)"] = _pm(vals)
+    return rows
 
 
 def sample_efficiency(groups: list[Group], summaries: dict[str, dict]) -> list[str]:
@@ -627,9 +669,14 @@ def sample_efficiency(groups: list[Group], summaries: dict[str, dict]) -> list[s
 
 
 def markdown_table(groups: list[Group], summaries: dict[str, dict]) -> str:
-    rows = [k for k in next(iter(summaries.values())) if not k.startswith("_")]
+    rows = list(
+        dict.fromkeys(k for g in groups for k in summaries[g.name] if not k.startswith("_"))
+    )
     out = ["| | " + " | ".join(g.label for g in groups) + " |", "|---|" + "---|" * len(groups)]
-    out += [f"| {k} | " + " | ".join(summaries[g.name][k] for g in groups) + " |" for k in rows]
+    out += [
+        f"| {k} | " + " | ".join(summaries[g.name].get(k, "n/a") for g in groups) + " |"
+        for k in rows
+    ]
     return "\n".join(out)
 
 
@@ -668,7 +715,7 @@ def make_report(
         "",
     ]
     md += [
-        "Final eval = the last periodic deterministic evaluation of each seed (a partial run's latest); mean ± std across seeds.",
+        "Final eval = the last periodic deterministic evaluation of each seed (a partial run's latest); held-out = `python -m rmpl.eval` on the final checkpoint with the experiment's own settings (the `eval_NAME.json` copy in each run directory), where one was run; mean ± std across seeds.",
         "",
     ]
     md += (

@@ -10,7 +10,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 
 from rmpl.config import UsageError
-from rmpl.eval import grid_cell, run_eval
+from rmpl.eval import grid_cell, run_eval, settings_tag
 from rmpl.train import train
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,7 +49,11 @@ def test_eval_of_a_trained_run_writes_a_consistent_eval_json(trained, tmp_path):
     for t in data["per_trial"]:
         for k in ("outcome", "collided", "final_dist", "min_clearance", "joint_limit_margin"):
             assert k in t
-    assert (trained / f"eval_{cfg.name}.json").exists()  # the copy beside the checkpoint
+    # the copy beside the checkpoint, named by the settings that differ from the experiment's
+    tag = settings_tag(cfg)
+    assert tag == "env.horizon=30,eval.trials=3"
+    copy = json.loads((trained / f"eval_{cfg.name},{tag}.json").read_text())
+    assert copy["per_trial"] == data["per_trial"]
     # same checkpoint, same seeds: the same numbers
     res2 = run_eval(cfg, tmp_path / "b")
     strip = lambda r: [{k: v for k, v in t.items() if k != "recording"} for t in r["per_trial"]]  # noqa: E731
@@ -119,3 +123,29 @@ def test_sweep_cells_are_aggregated_separately(trained, tmp_path, monkeypatch):
     assert cells["default"]["runs"] == 2 and cells["default"]["trials"] == 4
     assert cells["rmp.action_scale=2"]["runs"] == 1 and cells["rmp.action_scale=2"]["trials"] == 2
     assert {g["cell"] for g in res["per_checkpoint"]} == set(cells)
+
+
+def test_a_diagnostic_evaluation_keeps_the_canonical_copy(trained, tmp_path):
+    """The copy beside the checkpoint is ``eval_NAME.json`` only for the experiment's own
+    evaluation settings; any other setting gets a file of its own."""
+    plain = _cfg(f"run={trained}")
+    assert settings_tag(plain) == ""
+    assert settings_tag(_cfg("eval.trials=50", f"run={trained}")) == ""  # the default, typed
+    canonical = trained / f"eval_{plain.name}.json"
+    canonical.write_text('{"sentinel": 1}')
+    noisy = _cfg("eval.trials=2", "eval.obstacle_noise=0.05", "env.horizon=20", f"run={trained}")
+    run_eval(noisy, tmp_path / "n")
+    assert canonical.read_text() == '{"sentinel": 1}'
+    diag = trained / f"eval_{plain.name},env.horizon=20,eval.obstacle_noise=0.05,eval.trials=2.json"
+    assert json.loads(diag.read_text())["obstacle_noise"] == 0.05
+
+
+def test_eval_output_directories_name_the_run(tmp_path, monkeypatch):
+    from rmpl.config import job_dirname
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "sweeps" / "a" / "s0").mkdir(parents=True)
+    assert job_dirname("eval.trials=50", "sweeps/a/s0") == "eval.trials=50,run=sweeps+a+s0"
+    assert job_dirname("", None, "sweeps/a/s0/best.pt") == "checkpoint=sweeps+a+s0+best.pt"
+    assert job_dirname("x=1") == "x=1"
+    assert job_dirname("", "/elsewhere/deep/p/q/r") == "run=p+q+r"

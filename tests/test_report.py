@@ -206,3 +206,38 @@ def test_clip_run_compares_runs_at_one_budget(sweep, tmp_path):
     res = report.make_report([runs[0]], tmp_path / "r", max_step=cut)
     assert f"Clipped at {cut} env steps" in (tmp_path / "r" / "report.md").read_text()
     assert res["files"]
+
+
+def test_report_reads_the_canonical_heldout_copies_only(sweep, tmp_path):
+    """Rows from ``eval_NAME.json`` beside each run (a real ``rmpl.eval`` result here, with a
+    short trial count); tagged diagnostic copies (``eval_NAME,...json``) are left out."""
+    import shutil
+
+    from hydra import compose, initialize_config_dir
+
+    from rmpl.eval import run_eval, settings_tag
+
+    _, runs = sweep
+    dst = [tmp_path / f"v_s{i}" for i in range(2)]
+    for r, d in zip(runs, dst):
+        shutil.copytree(r, d, ignore=shutil.ignore_patterns("eval_*.json"))
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(
+            "config",
+            overrides=[f"experiment={NAME}", "debug=smoke", "eval.trials=2", f"run={dst[0]}"],
+        )
+    res = run_eval(cfg, tmp_path / "e")
+    tagged = dst[0] / f"eval_{NAME},{settings_tag(cfg)}.json"
+    assert tagged.exists()
+    before = report.markdown_table(*_summaries(dst))
+    assert "held-out" not in before  # only a tagged copy so far
+    shutil.copy(tagged, dst[0] / f"eval_{NAME}.json")  # as if run with the default settings
+    table = report.markdown_table(*_summaries(dst))
+    s = res["success_rate"]
+    row = f"| held-out `{NAME}` (2 trials, 1 seed) success | {s:.2f} ± 0.00 (n=1) |"
+    assert row in table
+
+
+def _summaries(dirs):
+    groups = report.group_runs(report.find_runs(dirs), by="dir")
+    return groups, {g.name: report.group_summary(g) for g in groups}

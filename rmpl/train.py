@@ -73,6 +73,8 @@ def check_train_config(cfg: DictConfig) -> None:
         raise UsageError(f"algo.lr={a.lr!r} must be a positive number")
     if a.noise not in ("gaussian", "ou"):
         raise UsageError(f"algo.noise={a.noise!r}; allowed: gaussian, ou")
+    if a.get("matmul_precision", "ieee") not in ("ieee", "bf16"):
+        raise UsageError(f"algo.matmul_precision={a.matmul_precision!r}; allowed: ieee, bf16")
     if cfg.obs.kind not in ("state", "vision"):
         raise UsageError(f"obs={cfg.obs.kind!r}; allowed: state, vision")
     if not str(cfg.device).startswith(("cpu", "cuda")):
@@ -230,6 +232,7 @@ class Trainer:
             loss, lr_actor=a.lr, lr_critic=a.lr_critic, policy_delay=a.policy_delay, tau=a.tau,
             bc_weight=a.bc_weight, actor_l2=a.actor_l2, normalize_q=a.normalize_q,
             fused=str(cfg.device) == "cpu" or None,
+            matmul_precision=a.get("matmul_precision", "ieee"),
         )  # fmt: skip
         self.critic = critic
         self.replay = make_replay(

@@ -122,6 +122,12 @@ def test_replay_stores_residuals_and_priorities_change(tmp_path):
     assert not torch.allclose(p0, p1)
 
 
+def test_updater_settings_come_from_the_config(tmp_path):
+    tr = Trainer(_cfg("algo.matmul_precision=bf16"), tmp_path)
+    assert tr.updater.matmul_precision == "bf16" and tr.updater.flush_denormal
+    assert Trainer(_cfg(), tmp_path / "b").updater.matmul_precision == "ieee"
+
+
 def test_corrupt_checkpoint_is_refused_and_kept(tmp_path):
     (tmp_path / "checkpoint.pt").write_bytes(b"not a checkpoint")
     with pytest.raises(UsageError, match="corrupt"):

@@ -45,6 +45,28 @@ def fail(msg: str) -> None:
     raise SystemExit(2)
 
 
+PATH_KEYS = ("run", "checkpoint", "hydra.run.dir", "hydra.sweep.dir")  # values are file paths
+
+
+def quote_paths(argv: list[str]) -> list[str]:
+    """Quote path values that Hydra's override grammar would split (``,``) or misparse (``=``):
+    the run directories rmpl writes are named ``KEY=VALUE,KEY=VALUE``, so
+    ``run=outputs/train/x/debug=smoke,seed=1`` must reach Hydra as one string."""
+    out = []
+    for arg in argv:
+        key, sep, value = arg.partition("=")
+        if (
+            sep
+            and key in PATH_KEYS
+            and value[:1] not in ("'", '"')
+            and any(c in value for c in "=,")
+        ):
+            q = "'" if "'" not in value else '"'
+            arg = f"{key}={q}{value}{q}"
+        out.append(arg)
+    return out
+
+
 def expand_ranges(argv: list[str]) -> list[str]:
     """Rewrite ``key=A..B`` into ``key=range(A,B+1)`` and add ``-m`` when any sweep is present."""
     out, sweep = [], False
@@ -128,7 +150,7 @@ def run_entry(hydra_main: Callable[[], object], job_name: str | None = None) -> 
     """Run a ``@hydra.main`` function with range expansion and one-line errors."""
     register_resolvers()
     try:
-        argv = expand_ranges(sys.argv[1:])
+        argv = expand_ranges(quote_paths(sys.argv[1:]))
         check_experiment_names(argv)
     except UsageError as e:
         fail(str(e))

@@ -158,3 +158,21 @@ def test_other_entry_points_bad_input(module, args, word, tmp_path):
     assert p.returncode == 2, p.stdout + p.stderr
     err = [ln for ln in (p.stdout + p.stderr).splitlines() if ln.startswith("error:")]
     assert len(err) == 1 and word in err[0], p.stdout + p.stderr
+
+
+def test_path_values_with_commas_and_equals_are_quoted():
+    from rmpl.config import quote_paths
+
+    run = "run=outputs/train/x/debug=smoke,seed=1"
+    assert quote_paths([run, "seed=0..4"]) == [
+        "run='outputs/train/x/debug=smoke,seed=1'",
+        "seed=0..4",
+    ]
+    assert quote_paths(["run=sweeps/a/s0", "eval.trials=3,4"]) == [
+        "run=sweeps/a/s0",
+        "eval.trials=3,4",
+    ]
+    assert quote_paths(["checkpoint='a=b/c.pt'"]) == ["checkpoint='a=b/c.pt'"]  # quoted already
+    assert quote_paths(["checkpoint=it's=1/c.pt"]) == ['checkpoint="it\'s=1/c.pt"']
+    # not a sweep: one job, no -m
+    assert "-m" not in expand_ranges(quote_paths([run]))

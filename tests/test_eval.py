@@ -149,3 +149,17 @@ def test_eval_output_directories_name_the_run(tmp_path, monkeypatch):
     assert job_dirname("", None, "sweeps/a/s0/best.pt") == "checkpoint=sweeps+a+s0+best.pt"
     assert job_dirname("x=1") == "x=1"
     assert job_dirname("", "/elsewhere/deep/p/q/r") == "run=p+q+r"
+
+
+def test_cli_evaluates_a_run_whose_path_has_commas_and_equals(trained, tmp_path):
+    """rmpl names run directories KEY=VALUE,KEY=VALUE; such a path works as ``run=`` unquoted."""
+    run = tmp_path / "train" / "debug=smoke,seed=0"
+    shutil.copytree(trained, run, ignore=shutil.ignore_patterns("eval_*.json"))
+    p = subprocess.run(
+        [sys.executable, "-m", "rmpl.eval", "experiment=rpl_single_paper_state", f"run={run}",
+         "debug=smoke", "eval.trials=1", "env.horizon=20", f"hydra.run.dir={tmp_path}/ev"],
+        cwd=ROOT, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    assert json.loads((tmp_path / "ev" / "eval.json").read_text())["trials"] == 1
+    assert list(run.glob("eval_rpl_single_paper_state,*.json"))

@@ -53,8 +53,9 @@ Subnormal floats. A ReLU unit that stays inactive gets exactly zero gradients, a
 moment of its weights then decays as ``m <- beta_1 m`` (0.9 per update): after about 800 updates
 it falls below ``2^-126 ~ 1.2e-38`` into the subnormal range, where x86 CPUs take a microcode
 assist for every operation. In a real run (``sweeps/study/abl_default_s1``, 60k steps) 41 % of the
-critics' hidden-layer ``exp_avg`` entries were subnormal, and the fused Adam step on such a
-state ran about 8x slower than on a fresh one. With ``flush_denormal=True`` (default) every update
+critics' hidden-layer ``exp_avg`` entries were subnormal, and a whole update in that state took
+6.7 ms instead of 4.6 ms (``python -m rmpl.bench train --checkpoint PATH``): the fused Adam step
+alone ran about 7x slower. With ``flush_denormal=True`` (default) every update
 runs with the CPU's flush-to-zero / denormals-are-zero modes on (``torch.set_flush_denormal``,
 restored afterwards): a subnormal reads and writes as 0. What that changes numerically is below
 anything Adam can express: such an ``m`` moves its weight by at most ``lr m / (sqrt(v) + eps) <

@@ -312,7 +312,7 @@ class TD3Updater:
             ``False`` runs ``TD3Loss.value_loss``/``actor_loss`` and ``SoftUpdate`` instead.
         priority_key, weight_key: where priorities are written and IS weights read.
         flush_denormal: run each update with flush-to-zero on (module docstring, "Subnormal
-            floats"; about 8x faster Adam steps late in a run); the caller's setting is restored.
+            floats"; about 7x faster Adam steps late in a run); the caller's setting is restored.
         matmul_precision: ``"ieee"`` (fp32, default) or ``"bf16"``: during the update, oneDNN
             rounds the inputs of fp32 matrix products to bfloat16 (fp32 accumulation and
             outputs, about 0.2 % relative error per product; parameters, gradients and Adam stay

@@ -241,3 +241,35 @@ def test_report_reads_the_canonical_heldout_copies_only(sweep, tmp_path):
 def _summaries(dirs):
     groups = report.group_runs(report.find_runs(dirs), by="dir")
     return groups, {g.name: report.group_summary(g) for g in groups}
+
+
+DIAGNOSTICS = (
+    "return", "r_collide", "r_goal", "r_dist", "r_ctrl", "q_start", "action_abs",
+    "action_saturated", "final_dist", "start_goal_dist", "obstacle_offset", "length",
+    "joint_limit_margin",
+)  # fmt: skip
+
+
+def test_every_diagnostic_of_a_real_run_is_logged_and_finite(sweep):
+    """Each training episode of a real (smoke) run carries every diagnostic the report reads:
+    reward terms, Q(s0, a0) next to the realised return, action magnitude and saturation, the
+    colliding link, final distance and scene difficulty; the logger wrote their curves."""
+    d, runs = sweep
+    for rd in runs:
+        eps = [json.loads(x) for x in (rd / "episodes.jsonl").read_text().splitlines()]
+        assert eps
+        for e in eps:
+            for k in DIAGNOSTICS:
+                assert e[k] is not None and np.isfinite(e[k]), (rd.name, k, e[k])
+            assert 0.0 <= e["action_saturated"] <= 1.0
+            assert isinstance(e["collision_body"], str)
+            assert (e["collision_body"] != "") == e["collided"]
+            assert e["outcome"] in ("success", "near_goal", "failure")
+        scalars = rd / "logs" / "scalars"
+        for k in ("return", "r_collide", "r_goal", "r_dist", "r_ctrl", "action_saturated"):
+            assert (scalars / "episode" / f"{k}.csv").read_text().strip(), k
+        for k in ("loss_qvalue", "td_error"):
+            assert (scalars / "loss" / f"{k}.csv").read_text().strip(), k
+    g = report.group_runs(report.find_runs([d]))[0]
+    text = report.failure_modes(g, 0.07)
+    assert isinstance(text, str) and text

@@ -6,7 +6,7 @@ one batched tensordict of batch size [N]::
     td = policy_explore(td)                      actions for all N envs at once ([N, 7])
     td, td_ = env.step_and_maybe_reset(td)       N envs step; the ones that are done reset
     for i: replay.extend(n_step[i](select(td[i])))  one n-step accumulator per env, one replay
-    N * algo.utd updates                         the update-to-data ratio of the single env
+    update_rounds(step, N, every) * algo.utd updates   the single env's ratio, utd / update_every
 
 ``env`` is a TorchRL ``ParallelEnv`` (``collector.backend=parallel``: one worker process per
 env, spawned) or ``SerialEnv`` (``collector.backend=serial``: all in this process) of N
@@ -48,6 +48,14 @@ from rmpl.config import UsageError
 BACKENDS = ("parallel", "serial")
 MAX_ENVS = 1000  # env seeds 1000 * (seed + 1) + i stay distinct across seeds
 OU_KEYS = ("_ou_prev_noise", "_ou_steps")
+
+
+def update_rounds(step: int, n: int, every: int) -> int:
+    """Update rounds due after the env steps ``step - n + 1 .. step``: one per step that is a
+    multiple of ``every`` (``algo.update_every``; 1: every step), each of ``algo.utd`` updates.
+    The update-to-data ratio is ``utd / every``; counted from the step, so a resumed run keeps
+    the same schedule."""
+    return step // every - (step - n) // every
 
 
 def check_collector_config(cfg) -> int:
@@ -232,6 +240,7 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
     cfg, T = tr.cfg, tr.cfg.trainer
     n = check_collector_config(cfg)
     total, utd = T.total_steps, int(cfg.algo.utd)
+    update_every = int(cfg.algo.get("update_every", 1))
     backend = cfg.collector.get("backend", "parallel")
     if T.record_every:
         books.bar.write(
@@ -278,7 +287,7 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
             if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
                 if q_ramp > 0:
                     tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
-                for _ in range(n * utd):
+                for _ in range(update_rounds(tr.step, n, update_every) * utd):
                     books.losses = tr.updater.train_step(tr.replay)
                     books.updates += 1
             first = tr.episode

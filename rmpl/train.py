@@ -1,7 +1,8 @@
 """``python -m rmpl.train experiment=NAME [seed=0..4] [key=value ...]``: residual TD3 + PER.
 
 The composition root of training: it reads the Hydra config, calls the builders with explicit
-arguments and runs a visible loop (one env step, ``algo.utd`` updates, repeat)::
+arguments and runs a visible loop (one env step, ``algo.utd`` updates every ``algo.update_every``
+env steps, repeat)::
 
     td = policy_explore(td)                  "action" = residual a in [-1, 1]^7 (+ noise)
     td = env.step(td)                        RMPflow -> qdd -> computed torque -> MuJoCo
@@ -13,8 +14,8 @@ boundaries, so a resumed run continues exactly as an uninterrupted one (RNG stat
 priorities, optimisers, exploration schedule and counters are all in the checkpoint).
 
 ``collector.num_envs = N > 1``: the TD3 phase runs on N envs in lock-step (a TorchRL
-``ParallelEnv`` or ``SerialEnv``, :mod:`rmpl.parallel`), N * ``algo.utd`` updates per batched
-step; demonstrations, DAgger and evaluations stay on one env. Resume then restarts the
+``ParallelEnv`` or ``SerialEnv``, :mod:`rmpl.parallel`), the same updates per env step as with
+one env, run after each batched step; demonstrations, DAgger and evaluations stay on one env. Resume then restarts the
 in-flight episodes (it is not exact as with N = 1).
 
 Run directory (``outputs/train/<name>/<overrides>`` or ``sweeps/<name>/<overrides>``)::
@@ -40,7 +41,7 @@ from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from rmpl.config import UsageError, hydra_app, to_container
-from rmpl.parallel import check_collector_config
+from rmpl.parallel import check_collector_config, update_rounds
 
 REPLAY_KEYS = [
     "observation",
@@ -62,6 +63,7 @@ def check_train_config(cfg: DictConfig) -> None:
         ("trainer.total_steps", t.total_steps),
         ("algo.n_step", a.n_step),
         ("algo.utd", a.utd),
+        ("algo.update_every", a.get("update_every", 1)),
     ):
         if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
             raise UsageError(f"{name}={v!r} must be a positive integer")
@@ -637,6 +639,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     # algo.q_weight_ramp: env steps over which w_Q of the actor loss goes 0 -> 1 from the first
     # RL step (tr.rl_start, after the demonstrations; checkpointed, so resume reproduces it)
     q_ramp = int(cfg.algo.get("q_weight_ramp", 0) or 0)
+    update_every = int(cfg.algo.get("update_every", 1))
     # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
     # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
     label_online = bool(T.get("label_online", False)) and tr.bc
@@ -686,7 +689,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
                 if q_ramp > 0:  # the value term of the actor loss comes in linearly
                     tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
-                for _ in range(cfg.algo.utd):
+                for _ in range(update_rounds(tr.step, 1, update_every) * cfg.algo.utd):
                     books.losses = tr.updater.train_step(tr.replay)
                     books.updates += 1
             done = bool(td["next", "done"])

@@ -122,6 +122,10 @@ def test_malformed_seed_ranges_are_refused(bad):
         (["experiment=rpl_single_state", "algo.batch_size=0", "debug=smoke"], "algo.batch_size"),
         (["experiment=rpl_single_state", "algo.replay_size=-3", "debug=smoke"], "algo.replay_size"),
         (
+            ["experiment=rpl_single_state", "algo.update_every=0", "debug=smoke"],
+            "algo.update_every",
+        ),
+        (
             ["experiment=rpl_single_state", "algo.matmul_precision=fp16", "debug=smoke"],
             "algo.matmul_precision",
         ),

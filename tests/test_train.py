@@ -9,6 +9,7 @@ import torch
 from hydra import compose, initialize_config_dir
 
 from rmpl.config import UsageError
+from rmpl.parallel import update_rounds
 from rmpl.train import Trainer, load_checkpoint, train
 
 CONF = str(Path(__file__).resolve().parent.parent / "conf")
@@ -205,3 +206,22 @@ def test_a_budget_spent_on_demonstrations_still_leaves_a_checkpoint(tmp_path):
     summary = train(cfg, tmp_path)
     s = load_checkpoint(tmp_path / "checkpoint.pt")
     assert s["step"] == summary["step"] >= 80 and s["replay_dir"]
+
+
+def test_update_rounds_give_the_update_to_data_ratio():
+    for every in (1, 2, 3):
+        for n in (1, 4):
+            steps = range(n, 120 + 1, n)  # the step counter after each (batched) env step
+            total = sum(update_rounds(s, n, every) for s in steps)
+            assert total == 120 // every, (every, n)
+    assert [update_rounds(s, 1, 2) for s in range(1, 7)] == [0, 1, 0, 1, 0, 1]
+
+
+def test_update_every_halves_the_updates_of_a_real_run(tmp_path):
+    counts = []
+    for every in (1, 2):
+        train(_cfg(f"algo.update_every={every}"), tmp_path / str(every))
+        counts.append(
+            load_checkpoint(tmp_path / str(every) / "checkpoint.pt")["updater"]["num_updates"]
+        )
+    assert counts[0] > 0 and abs(counts[1] - counts[0] / 2) <= 1, counts

@@ -18,7 +18,8 @@ prioritized: true
 alpha: 0.6
 beta: 0.4
 n_step: 1
-utd: 1                     # gradient updates per env step
+utd: 1                     # gradient updates per update round
+update_every: 1            # env steps per update round (update-to-data ratio = utd / update_every)
 bc_weight: 0.0             # behaviour-cloning term towards demonstration actions
 actor_l2: 0.0              # mean(a^2) penalty in the actor loss
 normalize_q: false         # actor loss -Q / mean|Q|

@@ -2,10 +2,9 @@
 
 import subprocess
 import sys
-from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
+from smoke import compose_cfg, tiny_run
 from tensordict import TensorDict
 
 from rmpl.bench.train import (
@@ -16,8 +15,6 @@ from rmpl.bench.train import (
 from rmpl.memory import make_replay
 from rmpl.train import train
 
-CONF = str(Path(__file__).resolve().parent.parent / "conf")
-
 
 def _bench(*args):
     return subprocess.run(
@@ -26,13 +23,7 @@ def _bench(*args):
 
 
 def test_updater_from_a_real_checkpoint(tmp_path):
-    overrides = ["experiment=rpl_single_paper_state", "debug=smoke", "trainer.total_steps=120",
-                 "trainer.warmup_steps=60", "trainer.eval_every=100000", "trainer.eval_episodes=1",
-                 "trainer.record_every=0", "trainer.record_eval=false", "trainer.progress=false",
-                 "env.horizon=40"]  # fmt: skip
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose("config", overrides=overrides)
-    train(cfg, tmp_path)
+    train(compose_cfg(*tiny_run(120, checkpoint_every=None)), tmp_path)
     up = updater_from_checkpoint(tmp_path / "checkpoint.pt")
     saved = torch.load(tmp_path / "checkpoint.pt", weights_only=False)["updater"]
     for k, v in up.loss.state_dict().items():

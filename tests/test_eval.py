@@ -7,24 +7,18 @@ import sys
 from pathlib import Path
 
 import pytest
-from hydra import compose, initialize_config_dir
+from smoke import compose_cfg, tiny_run
 
 from rmpl.config import UsageError
 from rmpl.eval import grid_cell, run_eval, settings_tag
 from rmpl.train import train
 
 ROOT = Path(__file__).resolve().parent.parent
-CONF = str(ROOT / "conf")
-TRAIN = [
-    "debug=smoke", "trainer.total_steps=120", "trainer.warmup_steps=60", "trainer.eval_every=100000",
-    "trainer.eval_episodes=1", "trainer.record_every=0", "trainer.record_eval=false",
-    "trainer.progress=false", "env.horizon=30",
-]  # fmt: skip
+TRAIN = tiny_run(120, horizon=30, checkpoint_every=None)
 
 
 def _cfg(*extra, experiment="rpl_single_paper_state"):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=[f"experiment={experiment}", *extra])
+    return compose_cfg(*extra, experiment=experiment)
 
 
 @pytest.fixture(scope="module")

@@ -8,30 +8,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from smoke import compose_cfg, tiny_run
 
 from rmpl.config import UsageError, to_container
 from rmpl.train import load_checkpoint, train
 
 ROOT = Path(__file__).resolve().parent.parent
-CONF = str(ROOT / "conf")
-SMALL = [
-    "debug=smoke",
-    "trainer.total_steps=161",  # odd: the last batched step of 2 envs overshoots by one
-    "trainer.warmup_steps=60",
-    "trainer.eval_every=100000",
-    "trainer.eval_episodes=1",
-    "trainer.checkpoint_every=1",
-    "trainer.record_every=0",
-    "trainer.record_eval=false",
-    "trainer.progress=false",
-    "env.horizon=40",
-]
+SMALL = tiny_run(161)  # odd: the last batched step of 2 envs overshoots by one
 
 
 def _cfg(*extra, experiment="rpl_single_paper_state"):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=[f"experiment={experiment}", *SMALL, *extra])
+    return compose_cfg(*SMALL, *extra, experiment=experiment)
 
 
 def _episodes(d: Path) -> list[dict]:

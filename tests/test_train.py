@@ -6,30 +6,17 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
+from smoke import compose_cfg, tiny_run
 
 from rmpl.config import UsageError
 from rmpl.parallel import update_rounds
 from rmpl.train import Trainer, load_checkpoint, train
 
-CONF = str(Path(__file__).resolve().parent.parent / "conf")
-SMALL = [
-    "debug=smoke",
-    "trainer.total_steps=160",
-    "trainer.warmup_steps=60",
-    "trainer.eval_every=100000",
-    "trainer.eval_episodes=1",
-    "trainer.checkpoint_every=1",
-    "trainer.record_every=0",
-    "trainer.record_eval=false",
-    "trainer.progress=false",
-    "env.horizon=40",
-]
+SMALL = tiny_run(160)
 
 
 def _cfg(*extra, experiment="rpl_single_paper_state"):
-    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=[f"experiment={experiment}", *SMALL, *extra])
+    return compose_cfg(*SMALL, *extra, experiment=experiment)
 
 
 def _episodes(d: Path):

@@ -58,12 +58,17 @@ def _region(physics, task, positions, size, pad=3):
     return mask
 
 
-@pytest.mark.parametrize("motion", ["linear", "random_walk"])
-def test_obstacles_move_by_speed_times_dt_in_the_privileged_state(motion):
-    env = make_env(
+def _moving(motion: str):
+    """Two obstacles (state observations) moving at 5 cm/s with ``motion``."""
+    return make_env(
         seed=1, num_obstacles=2, pixels=False, horizon=100, obstacle_motion=motion,
         obstacle_speed=(0.05, 0.05),
     )  # fmt: skip
+
+
+@pytest.mark.parametrize("motion", ["linear", "random_walk"])
+def test_obstacles_move_by_speed_times_dt_in_the_privileged_state(motion):
+    env = _moving(motion)
     td = env.reset()
     n_active = len(env.task.active_obstacles)
     _, pos, _ = _still(env, td, 20)
@@ -283,15 +288,13 @@ def test_static_policy_is_evaluated_on_moving_obstacles(tmp_path, monkeypatch):
     assert res["trials"] == 2 and res["per_checkpoint"][0]["checkpoint"] == str(
         Path("sweeps/rpl_single_state/seed=0/checkpoint.pt")
     )
-    assert (run / "eval_eval_static_on_dynamic_state.json").exists()
+    tag = "env.horizon=30,eval.trials=2"  # the copy names what differs from the experiment's
+    assert (run / f"eval_eval_static_on_dynamic_state,{tag}.json").exists()
 
 
 @pytest.mark.parametrize("motion", ["none", "linear"])
 def test_obstacle_velocities_are_the_observed_displacement_per_step(motion):
-    env = make_env(
-        seed=1, num_obstacles=2, pixels=False, horizon=100, obstacle_motion=motion,
-        obstacle_speed=(0.05, 0.05),
-    )  # fmt: skip
+    env = _moving(motion)
     td = env.reset()
     n = len(env.task.active_obstacles)
     for _ in range(5):

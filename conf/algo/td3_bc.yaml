@@ -1,7 +1,8 @@
-# TD3 + PER with the changes a feasibility prototype on this machine found decisive (its "V4":
-# smaller exploration, n-step returns, a behaviour-cloning term towards heuristic demonstrations,
-# a normalised actor objective and an action-magnitude penalty). This project's own study has not
-# confirmed them yet: see docs/learning.md for what was measured.
+# TD3 + PER + a behaviour-cloning term towards the teacher's labels (the recipe of docs/learning.md),
+# with the changes of a session-1 prototype ("V4": smaller exploration, n-step returns, a
+# normalised actor objective, an action-magnitude penalty). Session 6 measured the first two
+# against the paper's values over 3 seeds (docs/learning.md, "Session 6"): the paper's n = 1 and
+# exploration 0.5 -> 0.3 do as well; they are kept here because every documented run used them.
 defaults:
   - td3
   - _self_

@@ -1,7 +1,6 @@
 # @package _global_
-# Experiment A, Residual Policy Learning: one obstacle, baseline RMP on. Deviations from the paper
-# (docs/learning.md; not yet shown to learn here): action bound 1, r_dist without the +0.75
-# offset, TD3+BC with demonstrations.
+# Experiment A, Residual Policy Learning, privileged state: one obstacle, baseline RMP on. The
+# deviations from the paper are those of rpl_single (docs/learning.md, "Session 5" and "Session 6").
 defaults:
   - override /obs: state
   - override /algo: td3_bc

@@ -18,12 +18,14 @@ checkpoint evaluated (``outputs/eval/NAME/eval.trials=50,run=sweeps+study+x_s0``
 evaluations of different runs never share one. The copy is ``eval_NAME.json`` when the evaluation
 ran with the experiment's own settings, and ``eval_NAME,KEY=VALUE,....json`` listing every
 setting (``policy``, ``eval``, ``env``, ``rmp``, ``obs``) that differed otherwise
-(:func:`settings_tag`): a diagnostic evaluation (``eval.obstacle_noise=0.05``, ``debug=smoke``)
+(:func:`settings_tag`; ``eval_NAME,settings=DIGEST.json`` when that list is too long for a file
+name; ``eval.json`` holds it as ``settings``): a diagnostic evaluation (``eval.obstacle_noise=0.05``, ``debug=smoke``)
 never overwrites the canonical one.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -339,11 +341,15 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         for g in groups
     ]
     result["per_trial"] = [{**t, "group": g["label"]} for g in groups for t in g["per_trial"]]
+    tag = settings_tag(cfg)
+    result["settings"] = tag  # what differed from the experiment's own evaluation ('' if nothing)
     out_dir.mkdir(parents=True, exist_ok=True)
     text = json.dumps(result, indent=2, default=float)
     (out_dir / "eval.json").write_text(text)
-    tag = settings_tag(cfg)
     copy_name = f"eval_{cfg.name}{',' + tag if tag else ''}.json"
+    if len(copy_name) > 200:  # file names stop at 255 bytes: a digest of the tag instead
+        digest = hashlib.sha1(tag.encode()).hexdigest()[:12]
+        copy_name = f"eval_{cfg.name},settings={digest}.json"
     for g in groups:
         if g["checkpoint"]:  # from memory: another evaluation may be writing out_dir meanwhile
             dst = Path(g["checkpoint"]).parent / copy_name

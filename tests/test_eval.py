@@ -47,7 +47,7 @@ def test_eval_of_a_trained_run_writes_a_consistent_eval_json(trained, tmp_path):
     tag = settings_tag(cfg)
     assert tag == "env.horizon=30,eval.trials=3"
     copy = json.loads((trained / f"eval_{cfg.name},{tag}.json").read_text())
-    assert copy["per_trial"] == data["per_trial"]
+    assert copy["per_trial"] == data["per_trial"] and copy["settings"] == data["settings"] == tag
     # same checkpoint, same seeds: the same numbers
     res2 = run_eval(cfg, tmp_path / "b")
     strip = lambda r: [{k: v for k, v in t.items() if k != "recording"} for t in r["per_trial"]]  # noqa: E731
@@ -157,3 +157,17 @@ def test_cli_evaluates_a_run_whose_path_has_commas_and_equals(trained, tmp_path)
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     assert json.loads((tmp_path / "ev" / "eval.json").read_text())["trials"] == 1
     assert list(run.glob("eval_rpl_single_paper_state,*.json"))
+
+
+def test_a_long_settings_list_names_the_copy_by_its_digest(trained, tmp_path, monkeypatch):
+    import hashlib
+
+    import rmpl.eval as ev
+
+    long_tag = ",".join(f"env.k{i}={i}" for i in range(40))
+    monkeypatch.setattr(ev, "settings_tag", lambda cfg: long_tag)
+    cfg = _cfg("debug=smoke", "eval.trials=1", "env.horizon=20", f"run={trained}")
+    ev.run_eval(cfg, tmp_path / "l")
+    digest = hashlib.sha1(long_tag.encode()).hexdigest()[:12]
+    copy = trained / f"eval_{cfg.name},settings={digest}.json"
+    assert json.loads(copy.read_text())["settings"] == long_tag

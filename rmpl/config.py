@@ -146,6 +146,10 @@ def register_resolvers() -> None:
     )
 
 
+register_resolvers()  # module level too: a process that composes rmpl's config (a submitit job,
+# a test) imports this module first
+
+
 def run_entry(hydra_main: Callable[[], object], job_name: str | None = None) -> None:
     """Run a ``@hydra.main`` function with range expansion and one-line errors."""
     register_resolvers()

@@ -2,7 +2,8 @@
 # with the changes of a session-1 prototype ("V4": smaller exploration, n-step returns, a
 # normalised actor objective, an action-magnitude penalty). Session 6 measured the first two
 # against the paper's values over 3 seeds (docs/learning.md, "Session 6"): the paper's n = 1 and
-# exploration 0.5 -> 0.3 do as well; they are kept here because every documented run used them.
+# exploration 0.5 -> 0.3 each do as well alone, but together with the paper's reward offset they
+# cost about 5 points, so the recipe keeps its own three values.
 defaults:
   - td3
   - _self_

@@ -2,7 +2,8 @@
 # Experiment A, Residual Policy Learning: one obstacle, baseline RMP on. Deviations from the paper,
 # each measured over 3 seeds in docs/learning.md ("Session 5", "Session 6"): the near-goal boost,
 # teacher demonstrations, DAgger and online labels (TD3+BC), the ramp, action bound 1; r_dist
-# without the +0.75 offset, n = 3 and exploration 0.3 -> 0.1 measured as neither helping nor hurting.
+# without the +0.75 offset, n = 3 and exploration 0.3 -> 0.1: neutral one at a time, about 5
+# points together.
 defaults:
   - override /obs: vision
   - override /algo: td3_bc

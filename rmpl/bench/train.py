@@ -31,8 +31,8 @@ actually ran) is reported alongside; the two differ when the core was contended.
 min) adds measured CPU times: one step of the image training stack (``rmpl.stack.make_stack``:
 env + 64x64 render + RMPflow transform + the beta-VAE encoder transform, zero residual), the
 exploration policy's forward, one oracle-residual label (the recipe labels every step,
-``trainer.label_online``) and one fast update in the aged state (``td3_update_aged_cpu_ms``). ``projected_sweep_A_state_min``: the same with
-the privileged-state stack and without the label. Replay writes, n-step bookkeeping, logging
+``trainer.label_online``) and one fast update in the aged state (``td3_update_aged_cpu_ms``).
+``projected_sweep_A_state_min``: the same with the privileged-state stack and without the label. Replay writes, n-step bookkeeping, logging
 and the periodic evaluations are not counted (with ``trainer.eval_every=5000`` and 20
 evaluation episodes these add up to ~0.5 extra env steps, without updates, per training step).
 """

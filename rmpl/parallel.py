@@ -255,6 +255,7 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
         a_spec = env.action_spec
         td = env.reset()
         books.t0, books.s0 = time.time(), tr.step  # perf/*: without the workers' start-up
+        tr.clock.lap("reset")
         stats = [new_stats(views[i], td[i]) for i in range(n)]
         fresh = [True] * n
         q_start: list[float | None] = [None] * n
@@ -264,6 +265,7 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
                 if label_online:
                     demo = tr.demonstrator()
                     label = demo(td.select(*demo.in_keys))["action"]
+                tr.clock.lap("label")
                 if tr.step < T.warmup_steps:
                     td["action"] = a_spec.rand()
                 else:
@@ -274,7 +276,9 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
                     for i in range(n):
                         if fresh[i]:
                             q_start[i], fresh[i] = float(q[i]), False
+            tr.clock.lap("act")
             td, td_next = env.step_and_maybe_reset(td)
+            tr.clock.lap("env")
             tr.step += n
             tr.explore.step(n)
             books.bar.update(n)
@@ -284,12 +288,14 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
                 stats[i].step(ti)
                 store.push(i, ti, label[i] if label is not None else None)
             store.flush(force=any(done) or tr.step >= total)
+            tr.clock.lap("store")
             if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
                 if q_ramp > 0:
                     tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
                 for _ in range(update_rounds(tr.step, n, update_every) * utd):
                     books.losses = tr.updater.train_step(tr.replay)
                     books.updates += 1
+            tr.clock.lap("update")
             first = tr.episode
             for i in range(n):
                 if not done[i]:
@@ -305,7 +311,9 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
                 stats[i] = new_stats(views[i], td_next[i])
                 fresh[i] = True
             if any(done) or tr.step >= total:
+                tr.clock.lap("books")
                 books.after_episodes(first)
+            tr.clock.lap("books")
             td = td_next
     finally:
         env.close(raise_if_closed=False)

@@ -42,6 +42,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
 from rmpl.config import UsageError, hydra_app, to_container
 from rmpl.parallel import check_collector_config, update_rounds
+from rmpl.timing import PhaseClock, format_timing
 
 REPLAY_KEYS = [
     "observation",
@@ -254,6 +255,7 @@ class Trainer:
         self.rl_start = 0  # env steps taken before RL (demonstrations, DAgger)
         self.episode = 0
         self.best_success = -1.0
+        self.clock = PhaseClock()  # time per phase of the loop (rmpl.timing)
         self.next_eval = cfg.trainer.eval_every
         self.recorder = None
 
@@ -272,12 +274,14 @@ class Trainer:
             "config": OmegaConf.to_container(self.cfg, resolve=True),
             "obs_dim": int(self.env.observation_spec["observation"].shape[-1]),
             "vae": self.vae_info,
+            "timing": self.clock.totals(),
         }
 
     def restore(self, s: dict) -> None:
         self.step, self.episode = s["step"], s["episode"]
         self.rl_start = s.get("rl_start", 0)
         self.best_success, self.next_eval = s["best_success"], s["next_eval"]
+        self.clock = PhaseClock(s.get("timing"))
         self.updater.load_state_dict(s["updater"])
         self.explore.load_state_dict(s["explore"])
         if s.get("replay_dir"):
@@ -538,6 +542,8 @@ class _Books:
             el = time.time() - self.t0
             logger.log_scalar("perf/env_steps_per_s", (tr.step - self.s0) / el, step=tr.step)
             logger.log_scalar("perf/updates_per_s", self.updates / el, step=tr.step)
+            for phase, sec in tr.clock.wall.items():
+                logger.log_scalar(f"perf/time_{phase}_s", sec, step=tr.step)
         if self.updates:
             for k, v in self.losses.items():
                 logger.log_scalar(f"loss/{k}", float(v), step=tr.step)
@@ -550,6 +556,7 @@ class _Books:
             best=f"{max(tr.best_success, 0):.0%}",
         )
         if tr.step >= tr.next_eval or tr.step >= total:
+            tr.clock.lap("books")
             ev = tr.evaluate()
             tr.next_eval += T.eval_every
             self.ev_file.write(json.dumps(ev) + "\n")
@@ -569,11 +576,14 @@ class _Books:
             if ev["success_rate"] > tr.best_success:
                 tr.best_success = ev["success_rate"]
                 save_checkpoint(run_dir, tr.state(), None, name="best.pt")
+            tr.clock.lap("eval")
         # every trainer.checkpoint_every episodes (the count may pass a multiple with N > 1 envs)
         ce = T.checkpoint_every
         if tr.episode // ce > first // ce or tr.step >= total:
+            tr.clock.lap("books")
             save_checkpoint(run_dir, tr.state(), tr.replay)
             self.saved_at = tr.step
+            tr.clock.lap("checkpoint")
             stop = os.environ.get("RMPL_KILL_AFTER_CHECKPOINT_EPISODE")  # tests: simulate a kill
             if stop is not None and tr.episode >= int(stop) and tr.step < total:
                 raise SystemExit(
@@ -582,7 +592,9 @@ class _Books:
 
     def close(self) -> None:
         if self.saved_at != self.tr.step:  # the budget ran out before the loop (demonstrations)
+            self.tr.clock.lap("books")
             save_checkpoint(self.tr.run_dir, self.tr.state(), self.tr.replay)
+            self.tr.clock.lap("checkpoint")
         self.bar.close()
         self.ep_file.close()
         self.ev_file.close()
@@ -622,6 +634,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     bar = tqdm(
         total=total, initial=tr.step, disable=not T.progress, dynamic_ncols=True, desc="train"
     )
+    tr.clock.restart()  # set-up (env, VAE, buffers) is not charged to a phase
     if tr.step == 0 and T.demo_steps > 0 and T.demo_cap != 0:
         demo_steps = tr.run_demos(logger, bar)
         tr.step += demo_steps
@@ -635,6 +648,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         bar.write(
             f"[eval after BC pre-training] success {ev['success_rate']:.0%} collide {ev['collision_rate']:.0%}"
         )
+        tr.clock.lap("demos")
     books = _Books(tr, logger, bar)
     # algo.q_weight_ramp: env steps over which w_Q of the actor loss goes 0 -> 1 from the first
     # RL step (tr.rl_start, after the demonstrations; checkpointed, so resume reproduces it)
@@ -664,6 +678,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             )
             rec.start(td)
         q_start = None
+        tr.clock.lap("reset")
         while True:
             with torch.no_grad():
                 label = (
@@ -671,6 +686,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
                     if label_online
                     else None
                 )
+                tr.clock.lap("label")
                 if tr.step < T.warmup_steps:
                     td["action"] = a_spec.rand()
                 else:
@@ -678,32 +694,46 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
                         td = tr.explore(td)
                 if q_start is None:
                     q_start = tr.q_value(td)
+            tr.clock.lap("act")
             td = tr.env.step(td)
             stats.step(td)
             if rec is not None:
                 rec.step(td)
+            tr.clock.lap("env")
             tr._store(td, label)
             tr.step += 1
             tr.explore.step(1)
             bar.update(1)
+            tr.clock.lap("store")
             if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
                 if q_ramp > 0:  # the value term of the actor loss comes in linearly
                     tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
                 for _ in range(update_rounds(tr.step, 1, update_every) * cfg.algo.utd):
                     books.losses = tr.updater.train_step(tr.replay)
                     books.updates += 1
+            tr.clock.lap("update")
             done = bool(td["next", "done"])
             if done:
                 break
             td = step_mdp(td)
+            tr.clock.lap("store")
         result = stats.result()
         result.update(episode=tr.episode, step=tr.step, q_start=q_start, sigma=tr.explore.sigma)
         if rec is not None:
             rec.finish(result)
         books.episode(result)
+        tr.clock.lap("books")
         books.after_episodes(tr.episode - 1)
+        tr.clock.lap("books")
     books.close()
-    summary = {"step": tr.step, "episode": tr.episode, "best_success": tr.best_success}
+    timing = tr.clock.summary(tr.step)
+    bar.write("[rmpl.train] time per phase (rmpl/timing.py):\n" + format_timing(timing))
+    summary = {
+        "step": tr.step,
+        "episode": tr.episode,
+        "best_success": tr.best_success,
+        "timing": timing,
+    }
     (run_dir / "finished").write_text(json.dumps(summary))
     return summary
 

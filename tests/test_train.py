@@ -47,6 +47,13 @@ def test_short_run_writes_metrics_checkpoint_and_finished(tmp_path):
     ).exists()
     s = load_checkpoint(tmp_path / "checkpoint.pt")
     assert s["step"] == summary["step"] and "actor" in s and s["replay_dir"]
+    # where the time went (rmpl.timing): the loop's phases, adding up to the total
+    timing = json.loads((tmp_path / "finished").read_text())["timing"]
+    assert {"env", "act", "store", "update", "eval", "checkpoint"} <= set(timing)
+    phases = [v["wall_s"] for k, v in timing.items() if k != "total"]
+    assert timing["total"]["wall_s"] == pytest.approx(sum(phases)) and min(phases) >= 0
+    assert timing["update"]["wall_s"] > 0 and timing["env"]["ms_per_step"] > 0
+    assert (scalars / "perf" / "time_update_s.csv").exists()
     # a finished run is skipped when the same command runs again
     before = (tmp_path / "episodes.jsonl").read_text()
     train(_cfg(), tmp_path)
@@ -85,6 +92,10 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path, monkeypatch):
     assert a["step"] == b["step"] and all(
         torch.equal(a["actor"][x], b["actor"][x]) for x in a["actor"]
     )
+    # the phase times are checkpointed: the resumed run reports the time before the kill too
+    before = k["timing"]["update"]["wall_s"]
+    after = json.loads((tmp_path / "killed" / "finished").read_text())["timing"]
+    assert after["update"]["wall_s"] > before > 0
 
 
 def test_replay_stores_residuals_and_priorities_change(tmp_path):

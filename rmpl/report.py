@@ -621,6 +621,7 @@ def group_summary(g: Group) -> dict:
             f"{np.mean(got):.0f} ({len(got)}/{len(reach)} seeds)" if got else "never"
         ),
         **heldout_rows(g),
+        **timing_rows(g),
         "_final_success": float(np.mean([e["success_rate"] for e in last])) if last else None,
     }
 
@@ -644,6 +645,25 @@ def heldout_rows(g: Group) -> dict[str, str]:
                 d["by_count"][c].get("success_rate") for d in docs if c in d.get("by_count", {})
             ]
             rows[f"{head} success, {c} obstacle(s)"] = _pm(vals)
+    return rows
+
+
+TIMING_PHASES = ("update", "env", "eval", "demos", "store", "label", "act")
+
+
+def timing_rows(g: Group) -> dict[str, str]:
+    """Wall-clock per seed (minutes) and wall ms per env step of the main phases of the loop,
+    from the ``timing`` block of each finished run (:mod:`rmpl.timing`); mean ± std across the
+    seeds that have one. Empty when no run has it (runs made before session 7)."""
+    timed = [r.finished["timing"] for r in g.runs if r.finished and "timing" in r.finished]
+    if not timed:
+        return {}
+    rows = {"wall-clock per seed, min": _pm([t["total"]["wall_s"] / 60 for t in timed])}
+    rows["wall ms per env step, all phases"] = _pm([t["total"]["ms_per_step"] for t in timed])
+    for p in TIMING_PHASES:
+        vals = [t[p]["ms_per_step"] for t in timed if p in t]
+        if vals:
+            rows[f"wall ms per env step, {p}"] = _pm(vals)
     return rows
 
 

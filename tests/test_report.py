@@ -143,6 +143,12 @@ def test_report_on_a_real_two_seed_sweep(sweep):
     }
     assert f"| env steps | {'-'.join(str(s) for s in sorted(steps))} |" in md
     assert f"- **{label}**: " in md  # failure-mode text
+    # where the time went: each run's checkpointed phase clock (rmpl.timing)
+    mins = [
+        json.loads((rd / "finished").read_text())["timing"]["total"]["wall_s"] / 60 for rd in runs
+    ]
+    assert f"| wall-clock per seed, min | {np.mean(mins):.2f} ± {np.std(mins):.2f} (n=2) |" in md
+    assert "| wall ms per env step, update |" in md
     for stem in report.FIGURES:
         assert f"]({stem}.png)" in md
 

@@ -94,9 +94,10 @@ def test_joblib_sweep_lands_in_sweeps_and_a_rerun_does_no_work(joblib_sweep):
 @pytest.mark.slow
 def test_killed_submitit_sweep_resumes_exactly(joblib_sweep, tmp_path):
     """SIGKILL the whole submitit_local sweep (launcher, controllers, jobs) once every job has a
-    checkpoint; the same command again resumes them, and every job ends exactly as the
-    uninterrupted joblib sweep did. (A job killed before its first checkpoint: see
-    test_a_job_killed_before_its_first_checkpoint_restarts_clean.)"""
+    checkpoint; the same command again resumes the jobs it cut off (and skips one that had
+    already finished: on a loaded machine one job can start seconds after the other), and every
+    job ends exactly as the uninterrupted joblib sweep did. (A job killed before its first
+    checkpoint: see test_a_job_killed_before_its_first_checkpoint_restarts_clean.)"""
     cmd = [*SWEEP, "hydra/launcher=submitit_local"]
     with (tmp_path / "first.log").open("w") as log:
         p = subprocess.Popen(cmd, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
@@ -109,12 +110,14 @@ def test_killed_submitit_sweep_resumes_exactly(joblib_sweep, tmp_path):
         os.killpg(p.pid, signal.SIGKILL)
         p.wait()
     jobs = _jobs(tmp_path)
-    assert jobs and not any((d / "finished").exists() for d in jobs.values())
+    cut = [d for d in jobs.values() if not (d / "finished").exists()]
+    assert len(jobs) == 2 and cut  # the job that wrote the second checkpoint was still running
     p, out = _run(cmd, tmp_path)
     assert p.returncode == 0, out
     assert "Submitit 'local' sweep output dir : sweeps/rpl_single_state" in out
     logs = "".join(f.read_text() for f in (tmp_path / "sweeps").rglob(".submitit/*/*_log.out"))
-    assert logs.count("[rmpl.train] resumed") == 2, logs
+    assert logs.count("[rmpl.train] resumed") == len(cut), logs
+    assert logs.count("is finished; nothing to do") == 2 - len(cut), logs
     ref = _jobs(joblib_sweep[0])
     jobs = _jobs(tmp_path)
     assert sorted(jobs) == [0, 1]

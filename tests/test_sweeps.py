@@ -103,7 +103,8 @@ def test_killed_submitit_sweep_resumes_exactly(joblib_sweep, tmp_path):
         p = subprocess.Popen(cmd, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT,
                              start_new_session=True)  # fmt: skip
         deadline = time.time() + 300
-        while len(list((tmp_path / "sweeps").rglob("checkpoint.pt"))) < 2:
+        # a fixed depth: rglob would walk into replay folders that a checkpoint is replacing
+        while len(list((tmp_path / "sweeps").glob("rpl_single_state/*/checkpoint.pt"))) < 2:
             assert p.poll() is None, (tmp_path / "first.log").read_text()
             assert time.time() < deadline
             time.sleep(0.05)

@@ -62,3 +62,14 @@ def test_bench_checkpoint_errors(tmp_path):
     r = _bench("train", "--quick", "--checkpoint", str(junk))
     assert r.returncode == 2 and "not a readable rmpl.train checkpoint" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_update_after_env_step_runs_both():
+    from rmpl.bench.train import _filled_replay, make_updater, update_after_env_ms
+
+    up = make_updater(obs_dim=60)
+    rb = _filled_replay(500, 60, 7, capacity=1000)
+    before = up.num_updates
+    ms = update_after_env_ms(up, rb, steps=6)
+    assert ms is not None and ms > 0  # the pixel stack exists here (MuJoCo + EGL rendering)
+    assert up.num_updates == before + 6

@@ -26,12 +26,16 @@ the value is the median over blocks of the wall time per update. Other processes
 machine's two cores, so the thread CPU time per update (``*_cpu_ms``, the time the update
 actually ran) is reported alongside; the two differ when the core was contended.
 
+``td3_update_after_env_cpu_ms``: the aged update when each one follows a step of the image
+stack (render + encoder evict the critics from the 2 MB L2; about 25 % dearer, session 7).
+
 ``projected_sweep_A_min`` (Experiment A as the training issue states it: RPL and VL x 5 seeds =
 10 runs x ``steps_per_run`` steps, image observations, one update per step, 2 cores; target 90
 min) adds measured CPU times: one step of the image training stack (``rmpl.stack.make_stack``:
 env + 64x64 render + RMPflow transform + the beta-VAE encoder transform, zero residual), the
 exploration policy's forward, one oracle-residual label (the recipe labels every step,
-``trainer.label_online``) and one fast update in the aged state (``td3_update_aged_cpu_ms``).
+``trainer.label_online``) and one fast update in the aged state after an env step
+(``td3_update_after_env_cpu_ms``; ``td3_update_aged_cpu_ms`` where the image stack is missing).
 ``projected_sweep_A_state_min``: the same with the privileged-state stack and without the label. Replay writes, n-step bookkeeping, logging
 and the periodic evaluations are not counted (with ``trainer.eval_every=5000`` and 20
 evaluation episodes these add up to ~0.5 extra env steps, without updates, per training step).
@@ -136,6 +140,44 @@ def env_step_ms(steps: int = 200, **overrides) -> tuple[float, float] | None:
         return None
 
 
+def _stack(pixels: bool):
+    from rmpl.env import TaskConfig
+    from rmpl.stack import make_stack
+
+    vae = None
+    if pixels:
+        from rmpl.vision.vae import BetaVAE
+
+        vae = BetaVAE(image_size=64, latent_dim=32).eval()
+    return make_stack(
+        TaskConfig(pixels=pixels), rmp={"baseline": True}, relative=False, vae=vae,
+        obs_kind="vision" if pixels else "state",
+    )  # fmt: skip
+
+
+def update_after_env_ms(updater: TD3Updater, replay, steps: int = 200) -> float | None:
+    """Median thread-CPU ms of one full update when each follows one step of the image training
+    stack (render + encoder + RMPflow + physics), as in an image run; None if the stack is not
+    available here. Back-to-back updates (:func:`time_updates`) find the critics' weights and
+    Adam state still in the core's 2 MB L2; after an env step they do not."""
+    try:
+        env = _stack(True)
+    except Exception:  # optional, as above
+        return None
+    td = env.reset()
+    zero = torch.zeros(env.action_spec.shape)
+    cpu = []
+    for _ in range(steps):
+        td["action"] = zero
+        out = env.step(td)["next"]
+        td = env.reset() if bool(out["done"].any()) else out
+        c0 = time.thread_time_ns()
+        updater.train_step(replay)
+        cpu.append((time.thread_time_ns() - c0) / 1e6)
+    env.close()
+    return statistics.median(cpu)
+
+
 def stack_step_ms(steps: int = 200, pixels: bool = False) -> tuple[float, float, float] | None:
     """(wall ms, CPU ms) of one step of the training stack (``rmpl.stack.make_stack``: base env
     + RMPflow transform + observation; zero residual) and the CPU ms of the exploration policy
@@ -143,18 +185,7 @@ def stack_step_ms(steps: int = 200, pixels: bool = False) -> tuple[float, float,
     observation of ``rpl_single`` (64x64 render + the frozen beta-VAE encoder transform, latent
     32, untrained weights: the cost does not depend on them) instead of the privileged state."""
     try:
-        from rmpl.env import TaskConfig
-        from rmpl.stack import make_stack
-
-        vae = None
-        if pixels:
-            from rmpl.vision.vae import BetaVAE
-
-            vae = BetaVAE(image_size=64, latent_dim=32).eval()
-        env = make_stack(
-            TaskConfig(pixels=pixels), rmp={"baseline": True}, relative=False, vae=vae,
-            obs_kind="vision" if pixels else "state",
-        )  # fmt: skip
+        env = _stack(pixels)
         obs_spec = env.observation_spec["observation"]
         actor = make_actor(obs_spec, env.action_spec)
         return _step_times(env, steps, make_exploration(actor, env.action_spec))
@@ -316,6 +347,9 @@ def run(
     out["td3_update_aged_cpu_ms"] = Metric(ftz[1], TARGET_UPDATE_MS, "ms", "max")
     out["td3_update_aged_subnormal_cpu_ms"] = Metric(sub[1], None, "ms", "max")
     run_update_ms = ftz[1]  # what an update costs in a run, for the projections below
+    after_env = update_after_env_ms(aged, replay, 60 if quick else 300)
+    if after_env is not None:  # ... and, in an image run, after an env step: the one to project
+        out["td3_update_after_env_cpu_ms"] = Metric(after_env, TARGET_UPDATE_MS, "ms", "max")
     if saved is not None:  # the same, in a real run's saved networks and Adam state
         n_obs = saved._actor_layers[0][0].shape[1]
         saved_replay = _filled_replay(5_000, n_obs, saved._loc.numel(), capacity=300_000)
@@ -357,6 +391,7 @@ def run(
         img_ms = pix[1] + pix[2] + (lab or 0.0)
         if lab is not None:
             out["teacher_label_cpu_ms"] = Metric(lab, None, "ms", "max")
-        sweep = projected_sweep_minutes(img_ms, run_update_ms, steps_per_run=steps_per_run)
+        upd = after_env if after_env is not None else run_update_ms
+        sweep = projected_sweep_minutes(img_ms, upd, steps_per_run=steps_per_run)
         out["projected_sweep_A_min"] = Metric(sweep, 90.0, "min", "max")
     return out

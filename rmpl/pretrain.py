@@ -40,6 +40,23 @@ def position_labels(data, label_weight: float) -> dict:
     return {"labels": labels, "label_mask": mask, "label_weight": label_weight}
 
 
+def threads_warning(load: float, cpus: int, threads: int) -> str | None:
+    """A warning when ``threads`` training threads meet cores other jobs keep busy.
+
+    ``load``: the 1-minute load average, which counts this process too (it was collecting
+    images just before). Two OpenMP threads on a machine whose other core is taken wait on
+    each other: ``vision.num_threads=2`` then trained 4-6x slower than 1 here (sessions 2 and
+    7; rmpl/vision/train_vae.py, "Speed")."""
+    others = max(0.0, load - 1.0)
+    if threads <= 1 or others <= cpus - threads + 0.5:
+        return None
+    return (
+        f"[rmpl.pretrain] warning: about {others:.1f} of {cpus} cores are busy with other jobs; "
+        f"with vision.num_threads={threads} the VAE trains several times slower than with "
+        "vision.num_threads=1 (the cache key does not include it)"
+    )
+
+
 def pretrain(
     task,
     rmp: dict,
@@ -83,6 +100,9 @@ def pretrain(
             os.replace(tmp, data_dir)  # a crash never leaves half a dataset under the final name
             data = load_dataset(data_dir)
     t_collect = time.time() - t0
+    warn = threads_warning(os.getloadavg()[0], os.cpu_count() or 1, vision.get("num_threads", 2))
+    if warn:
+        print(warn, flush=True)
     model, hist = train_vae(
         data["pixels"].contiguous(), latent_dim=vision["latent_dim"], beta_max=vision["beta_max"],
         anneal_steps=vision["anneal_steps"], epochs=vision["epochs"], batch_size=vision["batch_size"],

@@ -597,3 +597,14 @@ def test_an_obstacles_shadow_fixes_what_its_own_pixels_leave_open():
                         Arena.FRONT_CAM_TARGET, GoalMarker.RADIUS)  # fmt: skip
     assert out["view/obstacle_single_with_shadow"] > 0.97
     assert out["view/obstacle_single"] < out["view/obstacle_single_with_shadow"] - 0.1
+
+
+def test_threads_warning_only_when_other_jobs_take_the_cores():
+    from rmpl.pretrain import threads_warning
+
+    # 2 cores: this process alone (load ~1) -> no warning; another job beside it -> warning
+    assert threads_warning(1.1, cpus=2, threads=2) is None
+    msg = threads_warning(2.0, cpus=2, threads=2)
+    assert msg and "vision.num_threads=1" in msg and "1.0 of 2 cores" in msg
+    assert threads_warning(3.0, cpus=2, threads=1) is None  # one thread never waits on another
+    assert threads_warning(2.0, cpus=8, threads=2) is None  # plenty of free cores

@@ -15,7 +15,7 @@ recon_weight: saturation
 weight_scale: 20.0
 weight_threshold: 0.2
 free_bits: 0.0             # nats per latent dimension (Kingma et al. 2016); 0: the plain KL
-num_threads: 2             # torch threads for training (not in the cache key); 1 on a busy machine
+num_threads: 2             # torch threads for training (not in the cache key); 1 on a busy machine (2 ran 4-6x slower there)
 dataset_size: 30000        # images
 episode_length: 20         # short Brownian episodes: many scenes
 ou_theta: 0.15

@@ -5,7 +5,7 @@ A question from docs/learning.md (session 4): the frozen encoder sees the arm to
 latent ``z`` may lose the obstacle when the arm passes in front of it, exactly when precision
 matters. This study measures it on the policy's own kind of episodes: ``N`` scenes of the
 ``rpl_single`` task (held-out seeds), the RMPflow baseline driving the arm (zero residual), and
-a linear probe (least squares on ``[z, 1]``, fit on the first 70 % of the scenes, R^2 on the
+a linear probe (the pretraining's ridge probe on ``[z, 1]``, fit on the first 70 % of the scenes, R^2 on the
 rest) of the obstacle position and of the goal from
 
 * ``z`` at reset (t = 0: the arm in its start pose), and
@@ -29,15 +29,14 @@ NAMES = ("obstacle x", "obstacle y", "obstacle z", "goal x", "goal y", "goal z")
 
 
 def probe_r2(z: np.ndarray, y: np.ndarray, train_frac: float = 0.7) -> np.ndarray:
-    """Held-out R^2 per column of ``y`` of the least-squares fit ``y ~ [z, 1]`` on the first
+    """Held-out R^2 per column of ``y`` of the pretraining's linear probe
+    (:func:`rmpl.vision.probe.linear_probe`, ridge 1e-3 on ``[z, 1]``) fit on the first
     ``train_frac`` of the rows (rows are scenes in order, so the split is by scene)."""
-    n = len(z)
-    tr = np.arange(n) < int(train_frac * n)
-    x = np.c_[z, np.ones(n)]
-    w, *_ = np.linalg.lstsq(x[tr], y[tr], rcond=None)
-    err = ((x[~tr] @ w - y[~tr]) ** 2).sum(0)
-    var = ((y[~tr] - y[~tr].mean(0)) ** 2).sum(0)
-    return 1.0 - err / np.maximum(var, 1e-12)
+    from rmpl.vision.probe import linear_probe
+
+    z, y = torch.as_tensor(z), torch.as_tensor(y)
+    k = int(train_frac * len(z))
+    return linear_probe(z[:k], y[:k], z[k:], y[k:]).numpy()
 
 
 def _targets(td) -> np.ndarray:

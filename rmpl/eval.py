@@ -38,6 +38,9 @@ from tensordict.nn import TensorDictModuleBase
 from rmpl.config import CONF_DIR, UsageError, hydra_app, to_container
 
 POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
+# env settings that change the rendered image: an image policy is evaluated with its training
+# run's values (its VAE was trained on those images), whatever the evaluation's config says
+RENDER_KEYS = ("image_size", "shadows")
 RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")
 
 
@@ -255,6 +258,25 @@ def settings_tag(cfg: DictConfig) -> str:
     return ",".join(f"{k}={_item(a.get(k))}" for k in diff)
 
 
+def render_settings(env_cfg: dict, train_env: dict) -> tuple[dict, list[str]]:
+    """``env_cfg`` with the training run's :data:`RENDER_KEYS`, and a note per changed key.
+
+    A run trained before a key existed used its default (``TaskConfig``'s), not the
+    evaluation's value."""
+    from dataclasses import fields
+
+    from rmpl.env.task import TaskConfig
+
+    defaults = {f.name: f.default for f in fields(TaskConfig)}
+    out, notes = dict(env_cfg), []
+    for k in RENDER_KEYS:
+        v = train_env.get(k, defaults[k])
+        if out.get(k) != v:
+            notes.append(f"env.{k}={_item(v)} (the training run's, not {_item(out.get(k))})")
+            out[k] = v
+    return out, notes
+
+
 def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     from rmpl.heuristic import HeuristicResidual
     from rmpl.rollout import summarize
@@ -271,7 +293,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
-    groups = []
+    groups, render_notes = [], []
     if cfg.policy == "learned":
         sources = [(p, *load_learned(p)) for p in find_checkpoints(cfg)]
     else:
@@ -280,7 +302,13 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     multi_cell = len(cells) > 1
     for path, state, tcfg, vae in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
-        task = task_config(env_cfg, pixels=obs_kind == "vision")
+        run_env = env_cfg
+        if obs_kind == "vision":
+            run_env, notes = render_settings(env_cfg, tcfg["env"])
+            for note in notes:
+                print(f"[rmpl.eval] {path}: {note}")
+            render_notes += [f"{path}: {n}" for n in notes]
+        task = task_config(run_env, pixels=obs_kind == "vision")
         for n in counts:
             t = task if n is None else replace(task, num_obstacles=int(n), min_obstacles=None)
             rmp = dict(tcfg["rmp"], collision=True) if cfg.policy == "oracle" else tcfg["rmp"]
@@ -323,6 +351,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     result = {"experiment": cfg.name, "policy": cfg.policy, "eval_seed": seed, **aggregate(groups)}
     if noise:
         result["obstacle_noise"] = noise
+    if render_notes:  # render settings taken from the training runs (render_settings)
+        result["render_from_run"] = render_notes
     if counts != [None]:
         result["by_count"] = {
             str(n): {**summarize([t for g in groups if g["num_obstacles"] == n for t in g["per_trial"]]),

@@ -171,3 +171,43 @@ def test_a_long_settings_list_names_the_copy_by_its_digest(trained, tmp_path, mo
     digest = hashlib.sha1(long_tag.encode()).hexdigest()[:12]
     copy = trained / f"eval_{cfg.name},settings={digest}.json"
     assert json.loads(copy.read_text())["settings"] == long_tag
+
+
+def test_render_settings_come_from_the_training_run():
+    from rmpl.eval import render_settings
+
+    env, notes = render_settings(
+        {"image_size": 64, "shadows": False, "horizon": 9}, {"shadows": True}
+    )
+    assert env == {"image_size": 64, "shadows": True, "horizon": 9}
+    assert notes == ["env.shadows=true (the training run's, not false)"]
+    # a run from before the setting existed rendered with its default (no shadows)
+    env, notes = render_settings({"image_size": 64, "shadows": True}, {"image_size": 64})
+    assert env["shadows"] is False and len(notes) == 1
+    assert render_settings({"image_size": 64, "shadows": False}, {})[1] == []
+
+
+def test_an_image_policy_is_evaluated_on_the_images_it_was_trained_on(tmp_path):
+    """A run trained with env.shadows=true, evaluated by an experiment without shadows, renders
+    with shadows: the same trials as an evaluation that asks for them."""
+    import torch
+
+    from rmpl.vision.vae import BetaVAE, save_vae
+
+    torch.manual_seed(0)
+    vae = save_vae(tmp_path / "vae.pt", BetaVAE(64, 16).eval(), {})
+    common = ("debug=smoke", "env.horizon=12", f"obs.vae_checkpoint={vae}")
+    run = tmp_path / "run"
+    train(
+        _cfg(*TRAIN, *common, "trainer.total_steps=30", "trainer.warmup_steps=20",
+             "trainer.demo_steps=0", "env.shadows=true", experiment="rpl_single"),
+        run,
+    )  # fmt: skip
+    ev = ("eval.trials=2", f"run={run}", *common)
+    plain = run_eval(_cfg(*ev, experiment="rpl_single"), tmp_path / "plain")
+    asked = run_eval(_cfg(*ev, "env.shadows=true", experiment="rpl_single"), tmp_path / "asked")
+    strip = lambda r: [(t["outcome"], t["final_dist"]) for t in r["per_trial"]]  # noqa: E731
+    assert strip(plain) == strip(asked)
+    note = "env.shadows=true (the training run's, not false)"
+    assert plain["render_from_run"] == [f"{run / 'checkpoint.pt'}: {note}"]
+    assert "render_from_run" not in asked

@@ -11,6 +11,15 @@ gives ``qdd_o``. The demonstration is the residual that makes the learner's tree
 
     a* = clip(argmin_a ||qdd(0) + K a - qdd_o||, -1, 1)  = clip(K^+ (qdd_o - qdd(0)), -1, 1)
 
+The reactive leaf is ``a_r = -action_scale a - damping qd`` with metric ``m_r I`` and the root
+solves ``M_reg qdd = f`` with ``M_reg`` (the regularised root metric, :meth:`RMPflow.numpy`)
+independent of ``a``, so ``K = -action_scale m_r M_reg^{-1}`` is invertible and::
+
+    a* = clip(-M_reg (qdd_o - qdd(0)) / (action_scale m_r), -1, 1)
+
+one evaluation of the learner's tree instead of eight (``tests/test_demo.py`` checks it against
+the finite-difference ``K`` and the unclipped identity ``qdd(a*) = qdd_o``).
+
 Unlike :class:`rmpl.heuristic.HeuristicResidual` this is continuous in the state (up to the
 clip), so a small actor can imitate it. It needs the privileged obstacle state.
 """
@@ -42,7 +51,14 @@ class OracleResidual(TensorDictModuleBase):
     def residual(self, q, qd, goal, obstacles) -> np.ndarray:
         zero = np.zeros(7)
         target = self.oracle.numpy(q, qd, goal, zero, obstacles)["qdd"]
-        base = self.learner.numpy(q, qd, goal, zero)["qdd"]
+        out = self.learner.numpy(q, qd, goal, zero, metric=True)
+        gain = self.learner.reactive.action_scale * self.learner.reactive.scale
+        if out["metric"] is None or gain == 0:  # the resolve's fallback ran, or a has no effect
+            return self.residual_fd(q, qd, goal, target, out["qdd"])
+        return np.clip(out["metric"] @ (out["qdd"] - target) / gain, -1.0, 1.0)
+
+    def residual_fd(self, q, qd, goal, target, base) -> np.ndarray:
+        """``a*`` from the finite-difference ``K`` (seven more evaluations of the tree)."""
         K = np.stack([self.learner.numpy(q, qd, goal, e)["qdd"] - base for e in self._eye], axis=1)
         a, *_ = np.linalg.lstsq(K, target - base, rcond=1e-6)
         return np.clip(a, -1.0, 1.0)

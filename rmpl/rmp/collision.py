@@ -140,28 +140,39 @@ class ControlPoints:
         m, d = self.model, self.data
         pin.forwardKinematics(m, d, q, qd, self._zero)
         pin.computeJointJacobians(m, d)
-        Rs, os_, Js, ws, alphas, accs = [], [], [], [], [], []
+        Rs, os_, Js, v_ang, v_lin, a_ang, a_lin = [], [], [], [], [], [], []
         for j in self.joints:
             M = d.oMi[j]
-            R = M.rotation
             v, a = d.v[j], d.a[j]  # local spatial velocity / acceleration of joint j's frame
-            Rs.append(R)
+            Rs.append(M.rotation)
             os_.append(M.translation)
             Js.append(pin.getJointJacobian(m, d, int(j), self._lwa))
-            w_l = v.angular
-            ws.append(R @ w_l)
-            alphas.append(R @ a.angular)
-            accs.append(R @ (a.linear + np.cross(w_l, v.linear)))  # classical acc of the origin
+            v_ang.append(v.angular)
+            v_lin.append(v.linear)
+            a_ang.append(a.angular)
+            a_lin.append(a.linear)
         i = self._idx
-        R, o = np.stack(Rs)[i], np.stack(os_)[i]
-        J6, w, al, ac = np.stack(Js)[i], np.stack(ws)[i], np.stack(alphas)[i], np.stack(accs)[i]
+        R_j, w_l = np.stack(Rs), np.stack(v_ang)
+        # world-frame angular velocity / acceleration and the classical acceleration of the
+        # origin, R (a_lin + w_l x v_lin), per joint; then per control point
+        w = np.einsum("nij,nj->ni", R_j, w_l)[i]
+        al = np.einsum("nij,nj->ni", R_j, np.stack(a_ang))[i]
+        ac = np.einsum("nij,nj->ni", R_j, np.stack(a_lin) + _cross(w_l, np.stack(v_lin)))[i]
+        R, o, J6 = R_j[i], np.stack(os_)[i], np.stack(Js)[i]
         r = np.einsum("nij,nj->ni", R, self.offset)
         p = o + r
         # J_p = J_v - [r]_x J_w  ==  J_v + J_w x r  (column-wise cross product)
         Jw = J6[:, 3:]
-        Jp = J6[:, :3] + np.cross(Jw, r[:, :, None], axisa=1, axisb=1, axisc=1)
-        jdqd = ac + np.cross(al, r) + np.cross(w, np.cross(w, r))
+        Jp = J6[:, :3] + _cross(Jw.transpose(0, 2, 1), r[:, None, :]).transpose(0, 2, 1)
+        jdqd = ac + _cross(al, r) + _cross(w, _cross(w, r))
         return p, Jp, jdqd
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a x b`` over the last axis (broadcast); ``np.cross``'s formula without its overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
 def obstacle_distance(p: np.ndarray, obstacles: np.ndarray):

@@ -422,11 +422,16 @@ class RMPflow(torch.nn.Module):
         return {k: torch.from_numpy(flat[sl]) for k, sl in zip(out, self._slices)}
 
     # ------------------------------------------------------------------ NumPy (batch 1)
-    def numpy(self, q, qd, goal, a, obstacles=None) -> dict[str, np.ndarray]:
+    def numpy(
+        self, q, qd, goal, a, obstacles=None, *, metric: bool = False
+    ) -> dict[str, np.ndarray]:
         """One state (float64 NumPy, Pinocchio kinematics); the equations of :meth:`forward`.
 
         With a collision leaf, ``obstacles`` is the env's obstacle state (``(3, 10)`` or flat)
-        and the leaf's ``(M_c, f_c)`` (:mod:`rmpl.rmp.collision`) is added to the root."""
+        and the leaf's ``(M_c, f_c)`` (:mod:`rmpl.rmp.collision`) is added to the root.
+        ``metric=True`` adds ``"metric"``: the regularised root metric ``M + jitter s I`` that
+        was solved, so that ``qdd = metric^{-1} f`` (``None`` when that solve failed and the
+        fallback below ran)."""
         x, J, jdqd = self.kinematics.numpy(q, qd)
         xd = J @ qd
         a_r, s_r = self.reactive(qd, a)
@@ -471,6 +476,8 @@ class RMPflow(torch.nn.Module):
             s = 1.0
         M.flat[::8] += (_EPS16 if self.jitter is None else self.jitter) * s
         qdd = _posv(M, f)
+        if metric:
+            extra["metric"] = M.copy() if math.isfinite(qdd.sum()) else None
         if not math.isfinite(qdd.sum()):
             M.flat[::8] += 1e-3 * s
             qdd = _posv(M, f)

@@ -1,5 +1,6 @@
 """``python -m rmpl.bench``: the checkpoint option of the train suite and its bad-input errors."""
 
+import json
 import subprocess
 import sys
 
@@ -73,3 +74,30 @@ def test_update_after_env_step_runs_both():
     ms = update_after_env_ms(up, rb, steps=6)
     assert ms is not None and ms > 0  # the pixel stack exists here (MuJoCo + EGL rendering)
     assert up.num_updates == before + 6
+
+
+def test_recipe_budget_counts_what_a_real_run_does(tmp_path):
+    """The projection's budget (demonstration + DAgger steps, RL steps, evaluations) against the
+    files of a real short run of the recipe with the same overrides."""
+    from rmpl.bench.train import projected_run_minutes, recipe_budget
+
+    over = ("debug=smoke", "trainer.eval_every=100", "trainer.record_every=0",
+            "trainer.record_eval=false", "trainer.progress=false", "env.horizon=30")  # fmt: skip
+    b = recipe_budget("rpl_single_state", over)
+    # debug=smoke caps: 100 demonstration steps + 2 DAgger rounds of 100; BC 20 per fit
+    assert (b["demo_steps"], b["rl_steps"], b["bc_updates"], b["critic_updates"]) == (
+        300,
+        200,
+        60,
+        20,
+    )
+    assert b["labels"] and b["horizon"] == 30
+    train(compose_cfg(*over, experiment="rpl_single_state"), tmp_path)
+    evals = [json.loads(line) for line in (tmp_path / "evals.jsonl").read_text().splitlines()]
+    assert b["eval_episodes"] == 2 * len(evals) == 2 * 3
+    assert evals[0]["after"] == "demos+bc_pretrain" and evals[0]["step"] >= b["demo_steps"]
+    # linear in the unit costs: each one alone counts its items
+    unit = dict(step_ms=0.0, label_ms_=0.0, update_ms=0.0, critic_ms=0.0, bc_ms=0.0)
+    minutes = lambda **kw: projected_run_minutes(b, **{**unit, **kw}) * 60_000  # noqa: E731
+    assert minutes(label_ms_=1.0) == 500 and minutes(update_ms=1.0) == 200
+    assert minutes(step_ms=1.0) == 500 + 6 * 30 and minutes(critic_ms=2.0, bc_ms=1.0) == 100

@@ -36,9 +36,19 @@ env + 64x64 render + RMPflow transform + the beta-VAE encoder transform, zero re
 exploration policy's forward, one oracle-residual label (the recipe labels every step,
 ``trainer.label_online``) and one fast update in the aged state after an env step
 (``td3_update_after_env_cpu_ms``; ``td3_update_aged_cpu_ms`` where the image stack is missing).
-``projected_sweep_A_state_min``: the same with the privileged-state stack and without the label. Replay writes, n-step bookkeeping, logging
-and the periodic evaluations are not counted (with ``trainer.eval_every=5000`` and 20
-evaluation episodes these add up to ~0.5 extra env steps, without updates, per training step).
+That is the RL phase alone: ``projected_sweep_A_rl_min`` (before session 8 this was
+``projected_sweep_A_min``). ``projected_sweep_A_state_min``: the same with the
+privileged-state stack and without the label.
+
+``projected_sweep_A_min`` (target 90 min) is the whole of each run as ``conf/`` sets it
+(:func:`recipe_budget`, :func:`projected_run_minutes`): the demonstration and DAgger steps
+(acted and labelled), the BC updates (``bc_update_cpu_ms``), the critic warm-up
+(``td3_critic_update_cpu_ms``), the RL steps and the periodic evaluations, every evaluation
+episode counted at the full horizon (an upper bound, reached by VL). Per run:
+``projected_run_rpl_single_cpu_min`` / ``projected_run_vl_single_cpu_min``; the sweep is 5 of
+each on 2 cores, perfectly packed, with the VAE already pretrained (about 7 min on its own
+when it is not). Replay writes, n-step bookkeeping and logging are not counted; in session 7's
+real runs they (``store``, ``books``, ``checkpoint``) were about 3 % of the CPU time.
 """
 
 from __future__ import annotations
@@ -277,6 +287,86 @@ def projected_sweep_minutes(
     return runs * steps_per_run * (env_ms + update_ms) / cores / 60_000.0
 
 
+def recipe_budget(experiment: str = "rpl_single", overrides: tuple[str, ...] = ()) -> dict:
+    """The budget of one training run of ``experiment`` as its composed config sets it: env
+    steps of the demonstration phase (``demo_steps + dagger_rounds * dagger_steps``, acted and
+    labelled, no TD3 update) and of RL, BC / critic-only updates, evaluation episodes."""
+    from hydra import compose, initialize_config_dir
+
+    from rmpl.config import CONF_DIR
+
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=[f"experiment={experiment}", *overrides])
+    T, A = cfg.trainer, cfg.algo
+    cap = lambda n, c: n if c is None else min(n, c)  # noqa: E731 - debug=smoke's caps
+    n = cap(int(T.demo_steps), T.get("demo_cap"))
+    rounds = int(T.get("dagger_rounds", 0)) if n > 0 else 0
+    n_dagger = cap(int(T.get("dagger_steps") or max(n // 2, 1)), T.get("demo_cap"))
+    demo = n + rounds * n_dagger
+    rl = int(T.total_steps) - demo
+    return {
+        "demo_steps": demo,
+        "rl_steps": rl,
+        "updates_per_step": int(A.get("utd", 1)) / int(A.get("update_every", 1)),
+        "labels": bool(T.get("label_online", False)),
+        "bc_updates": (1 + rounds) * cap(int(T.bc_pretrain_updates), T.get("bc_cap")) if n else 0,
+        "bc_batch": int(T.get("bc_batch_size") or A.batch_size),
+        "critic_updates": cap(int(T.get("critic_warmup_updates", 0)), T.get("bc_cap")) if n else 0,
+        # one evaluation after the demonstrations (when there are any), then every eval_every
+        "eval_episodes": int(T.eval_episodes) * ((rl // int(T.eval_every)) + (demo > 0)),
+        "horizon": int(cfg.env.horizon),
+    }
+
+
+def projected_run_minutes(b: dict, *, step_ms, label_ms_, update_ms, critic_ms, bc_ms) -> float:
+    """CPU minutes of one run of budget ``b`` (:func:`recipe_budget`) from per-item CPU ms::
+
+        demo_steps (step + label) + rl_steps (step + label + updates_per_step update)
+        + bc_updates bc + critic_updates critic + eval_episodes horizon step
+
+    Every evaluation episode is counted at the full horizon: an upper bound that Vanilla
+    Learning's hovering episodes reach (session 7's VL runs) and RPL's successes undercut."""
+    lab = label_ms_ if b["labels"] else 0.0
+    ms = (
+        b["demo_steps"] * (step_ms + label_ms_)
+        + b["rl_steps"] * (step_ms + lab + b["updates_per_step"] * update_ms)
+        + b["bc_updates"] * bc_ms
+        + b["critic_updates"] * critic_ms
+        + b["eval_episodes"] * b["horizon"] * step_ms
+    )
+    return ms / 60_000.0
+
+
+def critic_update_ms(updater: TD3Updater, replay, n: int = 100) -> float:
+    """Median thread-CPU ms of a critic-only update (``train_step(actor=False)``: the critic
+    warm-up before RL, ``trainer.critic_warmup_updates``)."""
+    cpu = []
+    for _ in range(n):
+        c0 = time.thread_time_ns()
+        updater.train_step(replay, actor=False)
+        cpu.append((time.thread_time_ns() - c0) / 1e6)
+    return statistics.median(cpu)
+
+
+def bc_update_ms(obs_dim: int, batch: int = 256, n: int = 100) -> float:
+    """Median thread-CPU ms of one behaviour-cloning step of the actor (2x100 Tanh, Adam) on a
+    batch of ``batch`` (``Trainer.bc_pretrain``; replay sampling not included)."""
+    spec = Unbounded(shape=(obs_dim,))
+    actor = make_actor(spec, Bounded(-1.0, 1.0, shape=(7,)))
+    opt = torch.optim.Adam(actor.parameters(), lr=1e-3)
+    td = TensorDict({"observation": torch.randn(batch, obs_dim)}, batch_size=[batch])
+    target = torch.rand(batch, 7) * 2 - 1
+    cpu = []
+    for _ in range(n):
+        c0 = time.thread_time_ns()
+        loss = ((actor(td.clone())["action"] - target) ** 2).mean()
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        cpu.append((time.thread_time_ns() - c0) / 1e6)
+    return statistics.median(cpu)
+
+
 def time_with_and_without_flush(updater: TD3Updater, replay, blocks: int):
     """(wall, CPU) ms per update of ``updater``'s current state, first without flush-to-zero,
     then with it (in that order: flushing rewrites the subnormals as zeros)."""
@@ -393,5 +483,28 @@ def run(
             out["teacher_label_cpu_ms"] = Metric(lab, None, "ms", "max")
         upd = after_env if after_env is not None else run_update_ms
         sweep = projected_sweep_minutes(img_ms, upd, steps_per_run=steps_per_run)
-        out["projected_sweep_A_min"] = Metric(sweep, 90.0, "min", "max")
+        out["projected_sweep_A_rl_min"] = Metric(sweep, None, "min", "max")
+        # the whole recipe of each run, as conf/ sets it: demonstrations, DAgger, BC, the critic
+        # warm-up, RL and the periodic evaluations (evaluation episodes at the full horizon)
+        critic = critic_update_ms(aged, replay, 30 if quick else 150)
+        bc = bc_update_ms(obs_dim, n=30 if quick else 150)
+        out["td3_critic_update_cpu_ms"] = Metric(critic, None, "ms", "max")
+        out["bc_update_cpu_ms"] = Metric(bc, None, "ms", "max")
+        step = pix[1] + pix[2]
+        runs = {
+            name: projected_run_minutes(
+                recipe_budget(name),
+                step_ms=step,
+                label_ms_=lab or 0.0,
+                update_ms=upd,
+                critic_ms=critic,
+                bc_ms=bc,
+            )  # fmt: skip
+            for name in ("rpl_single", "vl_single")
+        }
+        for name, minutes in runs.items():
+            out[f"projected_run_{name}_cpu_min"] = Metric(minutes, None, "min", "max")
+        # 5 seeds of each on 2 cores, jobs packed perfectly, the VAE already cached
+        sweep_full = 5 * sum(runs.values()) / 2
+        out["projected_sweep_A_min"] = Metric(sweep_full, 90.0, "min", "max")
     return out

@@ -37,9 +37,9 @@ hydra:
       override_dirname:
         kv_sep: "="
         item_sep: ","
-        exclude_keys: [experiment, checkpoint, run, record, hydra.launcher.n_jobs, trainer.progress]
+        exclude_keys: [experiment, checkpoint, run, record, hydra.launcher.n_jobs, trainer.progress, trainer.extend_from]
   run:
-    dir: outputs/${hydra:job.name}/${name}/${rmpl_job_dir:${oc.select:hydra.job.override_dirname,default},${run},${checkpoint}}
+    dir: outputs/${hydra:job.name}/${name}/${rmpl_job_dir:${oc.select:hydra.job.override_dirname,default},${run},${checkpoint},${oc.select:trainer.extend_from,null}}
   sweep:
     dir: sweeps/${name}
-    subdir: ${hydra.job.override_dirname}
+    subdir: ${rmpl_job_dir:${hydra.job.override_dirname},null,null,${oc.select:trainer.extend_from,null}}

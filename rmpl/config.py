@@ -45,7 +45,13 @@ def fail(msg: str) -> None:
     raise SystemExit(2)
 
 
-PATH_KEYS = ("run", "checkpoint", "hydra.run.dir", "hydra.sweep.dir")  # values are file paths
+PATH_KEYS = (
+    "run",
+    "checkpoint",
+    "trainer.extend_from",
+    "hydra.run.dir",
+    "hydra.sweep.dir",
+)  # paths
 
 
 def quote_paths(argv: list[str]) -> list[str]:
@@ -120,13 +126,29 @@ def check_experiment_names(argv: list[str]) -> None:
                     raise UsageError(f"experiment={name} is unknown; known: {', '.join(known)}")
 
 
-def job_dirname(overrides: str, run: str | None = None, checkpoint: str | None = None) -> str:
+def flatten(node, prefix: str = "") -> dict:
+    """A nested dict as ``{"a.b.c": leaf}`` (lists are leaves)."""
+    if isinstance(node, dict):
+        out = {}
+        for k, v in node.items():
+            out.update(flatten(v, f"{prefix}{k}."))
+        return out
+    return {prefix[:-1]: node}
+
+
+def job_dirname(
+    overrides: str,
+    run: str | None = None,
+    checkpoint: str | None = None,
+    extend_from: str | None = None,
+) -> str:
     """A job's directory name: its overrides (Hydra's ``override_dirname``), then the run or
     checkpoint an evaluation reads (``run=sweeps+study+x_s0``: the path with ``/`` as ``+``), so
-    that evaluations of different runs get directories of their own. Paths outside the working
+    that evaluations of different runs get directories of their own, and the run a training
+    job extends (``trainer.extend_from``, as ``extend_from=...``). Paths outside the working
     directory keep their last three components."""
     parts = [overrides] if overrides else []
-    for key, path in (("run", run), ("checkpoint", checkpoint)):
+    for key, path in (("run", run), ("checkpoint", checkpoint), ("extend_from", extend_from)):
         if path:
             p = Path(str(path))
             try:
@@ -141,7 +163,7 @@ def register_resolvers() -> None:
     """Custom OmegaConf resolvers: ``rmpl_job_dir`` (:func:`job_dirname`, conf/config.yaml)."""
     OmegaConf.register_new_resolver(
         "rmpl_job_dir",
-        lambda o, r=None, c=None: job_dirname(o or "", r, c),
+        lambda o, r=None, c=None, e=None: job_dirname(o or "", r, c, e),
         replace=True,
     )
 

@@ -35,7 +35,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
 
-from rmpl.config import CONF_DIR, UsageError, hydra_app, to_container
+from rmpl.config import CONF_DIR, UsageError, flatten, hydra_app, to_container
 
 POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # env settings that change the rendered image: an image policy is evaluated with its training
@@ -217,15 +217,6 @@ def table(rows: list[tuple[str, dict]]) -> str:
 SETTINGS = ("policy", "eval", "env", "rmp", "obs")  # what an evaluation's numbers depend on
 
 
-def _flatten(node, prefix: str = "") -> dict:
-    if isinstance(node, dict):
-        out = {}
-        for k, v in node.items():
-            out.update(_flatten(v, f"{prefix}{k}."))
-        return out
-    return {prefix[:-1]: node}
-
-
 def _experiment_defaults(name: str) -> DictConfig:
     """The composed config of ``experiment=name`` without any other override."""
     from hydra import compose, initialize_config_dir
@@ -250,9 +241,9 @@ def settings_tag(cfg: DictConfig) -> str:
     """The evaluation settings of ``cfg`` that differ from its experiment's own, as sorted
     ``key=value`` items joined by ``,`` ('' when there are none)."""
     ref = _experiment_defaults(str(cfg.name))
-    a = _flatten({k: to_container(cfg[k]) if isinstance(cfg[k], DictConfig) else cfg[k]
+    a = flatten({k: to_container(cfg[k]) if isinstance(cfg[k], DictConfig) else cfg[k]
                   for k in SETTINGS if k in cfg})  # fmt: skip
-    b = _flatten({k: to_container(ref[k]) if isinstance(ref[k], DictConfig) else ref[k]
+    b = flatten({k: to_container(ref[k]) if isinstance(ref[k], DictConfig) else ref[k]
                   for k in SETTINGS if k in ref})  # fmt: skip
     diff = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
     return ",".join(f"{k}={_item(a.get(k))}" for k in diff)

@@ -40,7 +40,7 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
-from rmpl.config import UsageError, hydra_app, to_container
+from rmpl.config import UsageError, flatten, hydra_app, to_container
 from rmpl.parallel import check_collector_config, update_rounds
 from rmpl.timing import PhaseClock, format_timing
 
@@ -137,6 +137,55 @@ def save_checkpoint(run_dir: Path, state: dict, replay, name: str = "checkpoint.
     for old in run_dir.glob("replay_*"):
         if old.name != state.get("replay_dir"):
             shutil.rmtree(old, ignore_errors=True)
+
+
+# settings an extended run may change (trainer.extend_from); anything else must match the source
+EXTEND_MAY_CHANGE = ("trainer.total_steps", "trainer.extend_from", "trainer.progress")
+
+
+def extend_run(src: Path, run_dir: Path, cfg: DictConfig) -> int:
+    """Seed ``run_dir`` with run ``src``'s last checkpoint and history (``trainer.extend_from``),
+    so that training resumes from it up to the larger ``trainer.total_steps``. Returns the step
+    it starts from. Stops with a :class:`UsageError` naming the setting, and copies nothing, if
+    ``src`` has no checkpoint, has reached the budget already, or was trained with other
+    settings than ``cfg`` (apart from :data:`EXTEND_MAY_CHANGE`; settings a run from before
+    they existed lacks are not compared). The checkpoint is copied last (temp + rename), so a
+    kill mid-copy leaves a directory that the same command copies into again."""
+    name = f"trainer.extend_from={src}"
+    ckpt = src / "checkpoint.pt"
+    if not ckpt.is_file():
+        raise UsageError(f"{name}: no checkpoint.pt there (not an rmpl.train run directory)")
+    if src.resolve() == run_dir.resolve():
+        raise UsageError(f"{name} is this run's own directory")
+    state = load_checkpoint(ckpt)
+    total = int(cfg.trainer.total_steps)
+    if state["step"] >= total:
+        raise UsageError(
+            f"{name}: that run is at step {state['step']}, not below trainer.total_steps={total}"
+        )
+    mine = flatten(OmegaConf.to_container(cfg, resolve=True))
+    for key, old in flatten(state["config"]).items():
+        if key in mine and key not in EXTEND_MAY_CHANGE and mine[key] != old:
+            raise UsageError(
+                f"{name}: that run has {key}={old!r}, this one {mine[key]!r}; "
+                f"only {', '.join(EXTEND_MAY_CHANGE[:1])} may differ"
+            )
+    run_dir.mkdir(parents=True, exist_ok=True)
+    skip = shutil.ignore_patterns("checkpoint.pt", "*.tmp", "finished", "eval_*.json", "recordings")
+    for item in src.iterdir():
+        if skip(str(src), [item.name]) or item.name in (".hydra", "config.yaml", "train.log"):
+            continue
+        if item.is_dir():
+            shutil.copytree(item, run_dir / item.name, dirs_exist_ok=True)
+        else:
+            shutil.copy2(item, run_dir / item.name)
+    (run_dir / "extended_from.json").write_text(
+        json.dumps({"run": str(src), "step": state["step"], "episode": state["episode"]})
+    )
+    tmp = run_dir / "checkpoint.pt.tmp"
+    shutil.copy2(ckpt, tmp)
+    os.replace(tmp, run_dir / "checkpoint.pt")
+    return int(state["step"])
 
 
 def load_checkpoint(path: Path) -> dict:
@@ -614,6 +663,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         return json.loads((run_dir / "finished").read_text() or "{}")
     torch.set_num_threads(int(cfg.threads))
     ckpt_path = run_dir / "checkpoint.pt"
+    src = cfg.trainer.get("extend_from")
+    if src and not ckpt_path.exists():  # once copied, a rerun resumes like any other
+        step = extend_run(Path(str(src)), run_dir, cfg)
+        print(f"[rmpl.train] extending {src} from step {step} to {cfg.trainer.total_steps}")
     resume = load_checkpoint(ckpt_path) if ckpt_path.exists() else None
     tr = Trainer(cfg, run_dir)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))

@@ -142,6 +142,7 @@ def test_eval_output_directories_name_the_run(tmp_path, monkeypatch):
     assert job_dirname("eval.trials=50", "sweeps/a/s0") == "eval.trials=50,run=sweeps+a+s0"
     assert job_dirname("", None, "sweeps/a/s0/best.pt") == "checkpoint=sweeps+a+s0+best.pt"
     assert job_dirname("x=1") == "x=1"
+    assert job_dirname("x=1", None, None, "sweeps/a/seed=0") == "x=1,extend_from=sweeps+a+seed=0"
     assert job_dirname("", "/elsewhere/deep/p/q/r") == "run=p+q+r"
 
 

@@ -98,6 +98,47 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path, monkeypatch):
     assert after["update"]["wall_s"] > before > 0
 
 
+def test_extend_a_finished_run_past_its_end(tmp_path):
+    """trainer.extend_from: the short run's checkpoint, replay and history continue to the new
+    budget; the short run is left as it was; wrong settings stop before anything is copied."""
+    short, long = tmp_path / "short", tmp_path / "long"
+    train(_cfg(), short)
+    files = {p.name: p.read_bytes() for p in short.iterdir() if p.is_file()}
+    for bad, msg in (
+        (("trainer.total_steps=100",), "not below trainer.total_steps=100"),
+        (("trainer.total_steps=300", "algo.lr=0.002"), "that run has algo.lr=0.001"),
+        (("trainer.total_steps=300", "seed=1"), "that run has seed=0"),
+    ):
+        with pytest.raises(UsageError, match=msg):
+            train(_cfg(*bad, f"trainer.extend_from={short}"), long)
+        assert not (long / "checkpoint.pt").exists()
+    with pytest.raises(UsageError, match="no checkpoint.pt there"):
+        train(_cfg("trainer.total_steps=300", f"trainer.extend_from={tmp_path}"), long)
+    summary = train(_cfg("trainer.total_steps=300", f"trainer.extend_from={short}"), long)
+    assert summary["step"] >= 300 and (long / "finished").exists()
+    assert {p.name: p.read_bytes() for p in short.iterdir() if p.is_file()} == files
+    ext = json.loads((long / "extended_from.json").read_text())
+    s = load_checkpoint(short / "checkpoint.pt")
+    assert ext == {"run": str(short), "step": s["step"], "episode": s["episode"]}
+    # the history continues: the short run's episodes, then more
+    eps_short, eps_long = _episodes(short), _episodes(long)
+    assert eps_long[: len(eps_short)] == eps_short and len(eps_long) > len(eps_short)
+    assert eps_long[-1]["step"] >= 300
+    # ... and training is the same as one run of the longer budget (evaluations do not touch
+    # the training RNG); the extended run has one more evaluation, where the short one ended
+    train(_cfg("trainer.total_steps=300"), tmp_path / "straight")
+    assert eps_long == _episodes(tmp_path / "straight")
+    steps = lambda d: [json.loads(x)["step"] for x in (d / "evals.jsonl").read_text().splitlines()]  # noqa: E731
+    assert steps(long) == [s["step"], *steps(tmp_path / "straight")]
+    # the phase times accumulate over both parts
+    t_short = json.loads((short / "finished").read_text())["timing"]["update"]["wall_s"]
+    assert summary["timing"]["update"]["wall_s"] > t_short
+    # the same command again: finished, nothing to do
+    before = (long / "episodes.jsonl").read_text()
+    train(_cfg("trainer.total_steps=300", f"trainer.extend_from={short}"), long)
+    assert (long / "episodes.jsonl").read_text() == before
+
+
 def test_replay_stores_residuals_and_priorities_change(tmp_path):
     cfg = _cfg()
     tr = Trainer(cfg, tmp_path)

@@ -16,3 +16,4 @@ checkpoint_every: 20       # episodes between checkpoints
 record_every: 200          # episodes between Rerun recordings (0: off)
 record_eval: true          # record the first episode of every evaluation
 progress: true
+extend_from: null          # a run directory to continue past its end (trainer.total_steps larger than it reached)

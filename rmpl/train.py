@@ -22,6 +22,7 @@ Run directory (``outputs/train/<name>/<overrides>`` or ``sweeps/<name>/<override
 
     config.yaml  episodes.jsonl  evals.jsonl  logs/ (TorchRL CSV logger)  checkpoint.pt
     best.pt  replay/  recordings/  vae.json (vision)  finished
+    extended_from.json (``trainer.extend_from``: the run it continues, :func:`extend_run`)
 """
 
 from __future__ import annotations

@@ -20,7 +20,9 @@ ran with the experiment's own settings, and ``eval_NAME,KEY=VALUE,....json`` lis
 setting (``policy``, ``eval``, ``env``, ``rmp``, ``obs``) that differed otherwise
 (:func:`settings_tag`; ``eval_NAME,settings=DIGEST.json`` when that list is too long for a file
 name; ``eval.json`` holds it as ``settings``): a diagnostic evaluation (``eval.obstacle_noise=0.05``, ``debug=smoke``)
-never overwrites the canonical one.
+never overwrites the canonical one. A checkpoint other than the run's final ``checkpoint.pt``
+(``checkpoint=RUN/best.pt``) gets ``...,checkpoint=best.json``: the canonical copy is always the
+final checkpoint's.
 """
 
 from __future__ import annotations
@@ -373,7 +375,13 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         copy_name = f"eval_{cfg.name},settings={digest}.json"
     for g in groups:
         if g["checkpoint"]:  # from memory: another evaluation may be writing out_dir meanwhile
-            dst = Path(g["checkpoint"]).parent / copy_name
+            ckpt = Path(g["checkpoint"])
+            # the final checkpoint's copy is eval_NAME...json; another file's (best.pt) says so
+            dst = ckpt.parent / (
+                copy_name
+                if ckpt.name == "checkpoint.pt"
+                else f"{copy_name[: -len('.json')]},checkpoint={ckpt.stem}.json"
+            )
             tmp = dst.with_name(dst.name + ".tmp")
             tmp.write_text(text)
             tmp.replace(dst)

@@ -132,6 +132,16 @@ def test_a_diagnostic_evaluation_keeps_the_canonical_copy(trained, tmp_path):
     assert canonical.read_text() == '{"sentinel": 1}'
     diag = trained / f"eval_{plain.name},env.horizon=20,eval.obstacle_noise=0.05,eval.trials=2.json"
     assert json.loads(diag.read_text())["obstacle_noise"] == 0.05
+    # another checkpoint of the run (best.pt), even at the experiment's own settings, never
+    # replaces the final checkpoint's canonical copy
+    other = trained / "other.pt"
+    shutil.copy(trained / "checkpoint.pt", other)
+    res = run_eval(_cfg("eval.trials=2", "env.horizon=20", f"checkpoint={other}"), tmp_path / "o")
+    assert canonical.read_text() == '{"sentinel": 1}'
+    mine = trained / f"eval_{plain.name},env.horizon=20,eval.trials=2,checkpoint=other.json"
+    assert json.loads(mine.read_text())["per_trial"] == res["per_trial"]
+    other.unlink()
+    mine.unlink()
 
 
 def test_eval_output_directories_name_the_run(tmp_path, monkeypatch):

@@ -639,6 +639,15 @@ def heldout_rows(g: Group) -> dict[str, str]:
         head = f"held-out `{name}` ({'/'.join(map(str, trials))} trials, {seeds})"
         for key, label in zip(RATES, ("success", "near goal", "failure", "collision")):
             rows[f"{head} {label}"] = _pm([d.get(key) for d in docs])
+        agree = scene_agreement(docs)
+        if agree is not None:
+            seen, expect = agree
+            rows[f"{head} scenes failed by 0..{len(docs)} seeds (if independent)"] = (
+                "/".join(str(int(n)) for n in seen)
+                + " ("
+                + "/".join(f"{e:.1f}" for e in expect)
+                + ")"
+            )
         counts = sorted({c for d in docs for c in d.get("by_count", {})}, key=int)
         for c in counts:
             vals = [
@@ -646,6 +655,40 @@ def heldout_rows(g: Group) -> dict[str, str]:
             ]
             rows[f"{head} success, {c} obstacle(s)"] = _pm(vals)
     return rows
+
+
+def scene_agreement(docs: list[dict]) -> tuple[np.ndarray, np.ndarray] | None:
+    """Do the seeds fail the same scenes? For held-out evaluations of ``n >= 2`` seeds on the
+    same scenes (``per_trial[i]["scene_seed"]``, and ``num_obstacles`` where counts vary):
+    ``seen[k]``, the number of scenes that exactly ``k`` of the seeds fail (0..n), and
+    ``expect[k]``, that number if every seed failed every scene independently at its own
+    overall failure rate ``p_s`` (the Poisson-binomial law, ``prod_s ((1 - p_s) + p_s x)``'s
+    coefficients, times the number of scenes). Scenes that many seeds fail more often than
+    ``expect`` says are hard scenes, not seed noise. None when fewer than 2 seeds share scenes."""
+    outcomes = []
+    for d in docs:
+        trials = d.get("per_trial") or []
+        try:
+            outcomes.append(
+                {
+                    (t["scene_seed"], t.get("num_obstacles")): t["outcome"] != "success"
+                    for t in trials
+                }
+            )
+        except (KeyError, TypeError):
+            return None
+    if len(outcomes) < 2:
+        return None
+    scenes = set(outcomes[0]).intersection(*outcomes[1:])
+    if not scenes:
+        return None
+    k = np.array([sum(o[sc] for o in outcomes) for sc in sorted(scenes)])
+    seen = np.bincount(k, minlength=len(outcomes) + 1)
+    law = np.array([1.0])
+    for o in outcomes:
+        p = np.mean([o[sc] for sc in scenes])
+        law = np.convolve(law, [1.0 - p, p])
+    return seen, law * len(scenes)
 
 
 TIMING_PHASES = ("update", "env", "eval", "demos", "store", "label", "act")

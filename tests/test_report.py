@@ -68,6 +68,26 @@ def test_first_reach_uses_the_seed_mean_curve():
     assert report.first_reach(grid, Y, 0.5) == 300
 
 
+def test_scene_agreement_counts_scenes_and_the_independent_law():
+    def doc(fails, counts=None):
+        return {"per_trial": [{"scene_seed": 10 + i, "num_obstacles": None if counts is None else counts[i],
+                               "outcome": "failure" if f else "success"} for i, f in enumerate(fails)]}  # fmt: skip
+
+    # two seeds, each failing half of 4 scenes, the same two: 2 scenes by both, 2 by neither
+    seen, expect = report.scene_agreement([doc([1, 1, 0, 0]), doc([1, 1, 0, 0])])
+    assert seen.tolist() == [2, 0, 2]
+    np.testing.assert_allclose(expect, [1.0, 2.0, 1.0])  # 4 x (1/4, 1/2, 1/4)
+    # disjoint failures: every scene failed by exactly one seed
+    assert report.scene_agreement([doc([1, 1, 0, 0]), doc([0, 0, 1, 1])])[0].tolist() == [0, 4, 0]
+    # unequal rates p = 1/4, 3/4: the Poisson-binomial law (3/16, 10/16, 3/16) x 4
+    _, expect = report.scene_agreement([doc([1, 0, 0, 0]), doc([1, 1, 1, 0])])
+    np.testing.assert_allclose(expect, [0.75, 2.5, 0.75])
+    # only shared scenes count; the same seed with another obstacle count is another scene
+    a, b = doc([1, 0], counts=[1, 1]), doc([1, 0], counts=[2, 2])
+    assert report.scene_agreement([a, b]) is None
+    assert report.scene_agreement([doc([1, 0])]) is None
+
+
 def test_read_jsonl_keeps_the_last_record_and_skips_a_torn_line(tmp_path):
     # a resumed run re-logs episodes written after its last checkpoint; a live job may be mid-line
     p = tmp_path / "episodes.jsonl"

@@ -194,6 +194,8 @@ def aggregate(groups: list[dict]) -> dict:
 
     allt = [t for g in groups for t in g["per_trial"]]
     top = summarize(allt)
+    if len(groups) > 1:  # checkpoints on the same scenes fail alike: pooled trials are not iid
+        top["success_ci95"] = None
     per = [g["summary"] for g in groups]
     top["across_seeds"] = {
         k: {"mean": float(np.mean([p[k] for p in per])), "std": float(np.std([p[k] for p in per]))}
@@ -203,12 +205,14 @@ def aggregate(groups: list[dict]) -> dict:
 
 
 def table(rows: list[tuple[str, dict]]) -> str:
-    head = f"{'what':<34} {'trials':>6} {'success':>8} {'near':>6} {'fail':>6} {'collide':>8} {'dist':>6} {'path':>6} {'clear':>7} {'jl_margin':>9}"
+    head = f"{'what':<34} {'trials':>6} {'success':>8} {'95% CI':>9} {'near':>6} {'fail':>6} {'collide':>8} {'dist':>6} {'path':>6} {'clear':>7} {'jl_margin':>9}"
     lines = [head, "-" * len(head)]
     for name, s in rows:
         clear = s.get("min_clearance")
+        ci = s.get("success_ci95")
+        ci = f"{ci[0] * 100:.0f}-{ci[1] * 100:.0f}%" if ci else "-"
         lines.append(
-            f"{name[:34]:<34} {s['trials']:>6} {s['success_rate']:>8.0%} {s['near_goal_rate']:>6.0%} "
+            f"{name[:34]:<34} {s['trials']:>6} {s['success_rate']:>8.0%} {ci:>9} {s['near_goal_rate']:>6.0%} "
             f"{s['failure_rate']:>6.0%} {s['collision_rate']:>8.0%} {s['mean_final_dist']:>6.3f} "
             f"{s['mean_path_length']:>6.2f} {(clear if clear is not None else float('nan')):>7.3f} "
             f"{s['joint_limit_margin']:>9.3f}"

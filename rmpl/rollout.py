@@ -15,7 +15,9 @@ Shared by the training loop's periodic evaluation and by ``rmpl.eval``. Metrics 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from statistics import NormalDist
 
 import numpy as np
 import torch
@@ -26,6 +28,7 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from rmpl import robot
 
 TERMS = ("r_collide", "r_goal", "r_dist", "r_ctrl")
+_Z95 = NormalDist().inv_cdf(0.975)  # 1.95996...
 
 
 def base_env_of(env: EnvBase):
@@ -145,6 +148,20 @@ def run_episode(
     return stats.result()
 
 
+def wilson_interval(k: int, n: int, z: float = _Z95) -> tuple[float, float]:
+    """Wilson score interval of a binomial rate ``k / n`` (95% at the default ``z``)::
+
+        (p + z^2 / 2n  +-  z sqrt(p (1 - p) / n + z^2 / 4n^2)) / (1 + z^2 / n)
+
+    For one checkpoint's success over ``n`` scenes drawn from the scene distribution."""
+    if n <= 0:
+        return (float("nan"), float("nan"))
+    p, zz = k / n, z * z
+    centre = (p + zz / (2 * n)) / (1 + zz / n)
+    half = z * math.sqrt(p * (1 - p) / n + zz / (4 * n * n)) / (1 + zz / n)
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
 def summarize(trials: list[dict]) -> dict:
     n = len(trials)
     count = {k: sum(t["outcome"] == k for t in trials) for k in ("success", "near_goal", "failure")}
@@ -153,6 +170,7 @@ def summarize(trials: list[dict]) -> dict:
     return {
         "trials": n,
         "success_rate": count["success"] / max(n, 1),
+        "success_ci95": list(wilson_interval(count["success"], n)),
         "near_goal_rate": count["near_goal"] / max(n, 1),
         "failure_rate": count["failure"] / max(n, 1),
         "collision_rate": sum(t["collided"] for t in trials) / max(n, 1),

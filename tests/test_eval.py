@@ -39,6 +39,8 @@ def test_eval_of_a_trained_run_writes_a_consistent_eval_json(trained, tmp_path):
     }
     assert sum(n.values()) == 3
     assert data["success_rate"] == pytest.approx(n["success"] / 3)
+    lo, hi = data["success_ci95"]  # one checkpoint: the Wilson interval of its trials
+    assert 0 <= lo <= data["success_rate"] <= hi <= 1 and hi - lo > 0.3
     assert data["failure_rate"] == pytest.approx(n["failure"] / 3)
     for t in data["per_trial"]:
         for k in ("outcome", "collided", "final_dist", "min_clearance", "joint_limit_margin"):
@@ -182,6 +184,16 @@ def test_a_long_settings_list_names_the_copy_by_its_digest(trained, tmp_path, mo
     digest = hashlib.sha1(long_tag.encode()).hexdigest()[:12]
     copy = trained / f"eval_{cfg.name},settings={digest}.json"
     assert json.loads(copy.read_text())["settings"] == long_tag
+
+
+def test_wilson_interval_matches_scipy():
+    from scipy.stats import binomtest
+
+    from rmpl.rollout import wilson_interval
+
+    for k, n in ((35, 50), (0, 50), (50, 50), (1, 3), (199, 200)):
+        ref = binomtest(k, n).proportion_ci(method="wilson")
+        assert wilson_interval(k, n) == pytest.approx((ref.low, ref.high), abs=1e-9)
 
 
 def test_render_settings_come_from_the_training_run():

@@ -10,7 +10,8 @@ a uniformly random residual, ``policy=heuristic`` the hand-written residual of
 RMPflow with the analytic collision-avoidance leaf (:mod:`rmpl.rmp.collision`, true obstacle
 geometry) and a zero residual.
 
-Writes ``eval.json`` (``trials``, ``success_rate``, ``near_goal_rate``, ``failure_rate``,
+Writes ``eval.json`` (``trials``, ``success_rate``, ``success_ci95`` (Wilson 95%, per
+checkpoint; ``None`` when checkpoints are pooled), ``near_goal_rate``, ``failure_rate``,
 ``collision_rate``, ..., ``per_trial``, ``per_checkpoint``, ``across_seeds`` mean/std,
 ``by_count`` with ``eval.obstacle_counts``) into its own output directory and a copy beside each
 checkpoint, and prints a table. The output directory is named from the overrides and the run or

@@ -197,7 +197,11 @@ def aggregate(groups: list[dict]) -> dict:
     top = summarize(allt)
     if len(groups) > 1:  # checkpoints on the same scenes fail alike: pooled trials are not iid
         top["success_ci95"] = None
-    per = [g["summary"] for g in groups]
+    # across checkpoints (seeds): each one's trials pooled over its obstacle counts
+    by_ckpt: dict = {}
+    for g in groups:
+        by_ckpt.setdefault(g["checkpoint"], []).extend(g["per_trial"])
+    per = [summarize(t) for t in by_ckpt.values()]
     top["across_seeds"] = {
         k: {"mean": float(np.mean([p[k] for p in per])), "std": float(np.std([p[k] for p in per]))}
         for k in RATES

@@ -67,6 +67,9 @@ def test_floors_and_obstacle_counts(tmp_path):
     res = run_eval(cfg, tmp_path)
     assert set(res["by_count"]) == {"0", "2"} and res["trials"] == 4
     assert res["per_checkpoint"][1]["num_obstacles"] == 2
+    # one policy: "across seeds" is over checkpoints, not over the obstacle counts
+    for k, v in res["across_seeds"].items():  # (with 0 and 2 obstacles the collisions differ)
+        assert v == {"mean": pytest.approx(res[k]), "std": 0.0}, k
 
 
 def test_missing_or_truncated_checkpoint_is_a_clear_error(trained, tmp_path):

@@ -195,8 +195,7 @@ def aggregate(groups: list[dict]) -> dict:
 
     allt = [t for g in groups for t in g["per_trial"]]
     top = summarize(allt)
-    if len(groups) > 1:  # checkpoints on the same scenes fail alike: pooled trials are not iid
-        top["success_ci95"] = None
+    top.update(_no_pooled_ci(groups))
     # across checkpoints (seeds): each one's trials pooled over its obstacle counts
     by_ckpt: dict = {}
     for g in groups:
@@ -207,6 +206,12 @@ def aggregate(groups: list[dict]) -> dict:
         for k in RATES
     }
     return top
+
+
+def _no_pooled_ci(groups: list[dict]) -> dict:
+    """No Wilson interval for trials pooled over several checkpoints or obstacle counts: the
+    checkpoints share their scenes and fail alike, so the pooled trials are not independent."""
+    return {"success_ci95": None} if len(groups) > 1 else {}
 
 
 def table(rows: list[tuple[str, dict]]) -> str:
@@ -358,12 +363,14 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if counts != [None]:
         result["by_count"] = {
             str(n): {**summarize([t for g in groups if g["num_obstacles"] == n for t in g["per_trial"]]),
+                     **_no_pooled_ci([g for g in groups if g["num_obstacles"] == n]),
                      "across_seeds": aggregate([g for g in groups if g["num_obstacles"] == n])["across_seeds"]}
             for n in counts
         }  # fmt: skip
     if cells:  # one entry per sweep cell: runs that differ only in their training seed
         result["by_cell"] = {
             c: {**summarize([t for g in groups if g["cell"] == c for t in g["per_trial"]]),
+                **_no_pooled_ci([g for g in groups if g["cell"] == c]),
                 "runs": len({g["checkpoint"] for g in groups if g["cell"] == c}),
                 "across_seeds": aggregate([g for g in groups if g["cell"] == c])["across_seeds"]}
             for c in cells

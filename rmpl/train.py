@@ -140,6 +140,23 @@ def save_checkpoint(run_dir: Path, state: dict, replay, name: str = "checkpoint.
             shutil.rmtree(old, ignore_errors=True)
 
 
+def demo_budget(T) -> dict:
+    """What :meth:`Trainer.run_demos` does with the ``trainer`` config ``T``, ``debug=smoke``'s
+    caps (``demo_cap``, ``bc_cap``) applied: ``demo_steps`` teacher steps, then
+    ``dagger_rounds`` rounds of ``dagger_steps`` (default ``demo_steps // 2``), ``bc_updates``
+    BC updates after each, and ``critic_warmup_updates`` critic-only updates (counts per
+    phase; a rollout may overshoot its step count to finish its last episode)."""
+    cap = lambda v, c: v if c is None else min(v, c)  # noqa: E731
+    n = cap(int(T.demo_steps), T.get("demo_cap"))
+    return {
+        "demo_steps": n,
+        "dagger_rounds": int(T.get("dagger_rounds", 0) or 0),
+        "dagger_steps": cap(int(T.get("dagger_steps") or max(n // 2, 1)), T.get("demo_cap")),
+        "bc_updates": cap(int(T.bc_pretrain_updates), T.get("bc_cap")),
+        "critic_warmup_updates": cap(int(T.get("critic_warmup_updates", 0) or 0), T.get("bc_cap")),
+    }
+
+
 # settings an extended run may change (trainer.extend_from); anything else must match the source
 EXTEND_MAY_CHANGE = ("trainer.total_steps", "trainer.extend_from", "trainer.progress")
 
@@ -364,23 +381,18 @@ class Trainer:
         Returns the number of env steps taken.
         """
         T = self.cfg.trainer
-        n = min(T.demo_steps, T.demo_cap if T.demo_cap is not None else T.demo_steps)
+        b = demo_budget(T)
+        n, n_bc, n_dagger = b["demo_steps"], b["bc_updates"], b["dagger_steps"]
         if n <= 0 or self.step > 0:
             return 0
         demo = self.demonstrator()
-        n_bc = min(
-            T.bc_pretrain_updates, T.bc_cap if T.bc_cap is not None else T.bc_pretrain_updates
-        )
         bar.set_description("demos")
         steps, eps = self._demo_rollouts(demo, None, n, noise=0.2)
         total = steps
         logger.log_scalar("demo/success_rate", float(np.mean(eps)), step=0)
         bar.write(f"demos: {steps} steps, {len(eps)} episodes, success {np.mean(eps):.0%}")
         self.bc_pretrain(n_bc)
-        n_dagger = T.get("dagger_steps") or max(n // 2, 1)
-        if T.demo_cap is not None:
-            n_dagger = min(n_dagger, T.demo_cap)
-        for r in range(T.get("dagger_rounds", 0)):
+        for r in range(b["dagger_rounds"]):
             bar.set_description(f"dagger {r + 1}")
             steps, eps = self._demo_rollouts(demo, self.actor, n_dagger, noise=0.1)
             total += steps
@@ -389,9 +401,7 @@ class Trainer:
                 f"dagger round {r + 1}: {steps} relabelled steps, actor success {np.mean(eps):.0%}"
             )
             self.bc_pretrain(n_bc)
-        n_warm = int(T.get("critic_warmup_updates", 0))
-        if T.bc_cap is not None:
-            n_warm = min(n_warm, T.bc_cap)
+        n_warm = b["critic_warmup_updates"]
         if n_warm > 0:
             bar.set_description("critic warm-up")
             for _ in range(n_warm):

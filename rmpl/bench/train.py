@@ -294,24 +294,23 @@ def recipe_budget(experiment: str = "rpl_single", overrides: tuple[str, ...] = (
     from hydra import compose, initialize_config_dir
 
     from rmpl.config import CONF_DIR
+    from rmpl.train import demo_budget
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=[f"experiment={experiment}", *overrides])
     T, A = cfg.trainer, cfg.algo
-    cap = lambda n, c: n if c is None else min(n, c)  # noqa: E731 - debug=smoke's caps
-    n = cap(int(T.demo_steps), T.get("demo_cap"))
-    rounds = int(T.get("dagger_rounds", 0)) if n > 0 else 0
-    n_dagger = cap(int(T.get("dagger_steps") or max(n // 2, 1)), T.get("demo_cap"))
-    demo = n + rounds * n_dagger
+    d = demo_budget(T)
+    on = d["demo_steps"] > 0  # no demonstrations: no DAgger, BC or warm-up either
+    rounds = d["dagger_rounds"] if on else 0
+    demo = (d["demo_steps"] + rounds * d["dagger_steps"]) if on else 0
     rl = int(T.total_steps) - demo
     return {
         "demo_steps": demo,
         "rl_steps": rl,
         "updates_per_step": int(A.get("utd", 1)) / int(A.get("update_every", 1)),
         "labels": bool(T.get("label_online", False)),
-        "bc_updates": (1 + rounds) * cap(int(T.bc_pretrain_updates), T.get("bc_cap")) if n else 0,
-        "bc_batch": int(T.get("bc_batch_size") or A.batch_size),
-        "critic_updates": cap(int(T.get("critic_warmup_updates", 0)), T.get("bc_cap")) if n else 0,
+        "bc_updates": (1 + rounds) * d["bc_updates"] if on else 0,
+        "critic_updates": d["critic_warmup_updates"] if on else 0,
         # one evaluation after the demonstrations (when there are any), then every eval_every
         "eval_episodes": int(T.eval_episodes) * ((rl // int(T.eval_every)) + (demo > 0)),
         "horizon": int(cfg.env.horizon),

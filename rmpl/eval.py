@@ -104,7 +104,8 @@ def grid_cell(checkpoint: Path) -> str:
 
 
 def load_learned(path: Path, device: str = "cpu"):
-    """(actor, training config dict, vae) from a training checkpoint."""
+    """(checkpoint, training config dict, vae, readout) from a training checkpoint; ``readout``
+    (:mod:`rmpl.vision.readout`) is None unless the run trained with ``obs.readout=true``."""
     from rmpl.train import load_checkpoint
 
     s = load_checkpoint(path)
@@ -116,7 +117,12 @@ def load_learned(path: Path, device: str = "cpu"):
         from rmpl.vision.vae import load_vae
 
         vae, _ = load_vae(s["vae"]["path"])
-    return s, tcfg, vae
+    readout = None
+    if tcfg["obs"].get("readout", False):
+        from rmpl.vision.readout import LatentReadout
+
+        readout = LatentReadout.load(Path(s["vae"]["readout"]["path"]))
+    return s, tcfg, vae, readout
 
 
 def build_actor(state: dict, env, tcfg: dict):
@@ -304,10 +310,10 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if cfg.policy == "learned":
         sources = [(p, *load_learned(p)) for p in find_checkpoints(cfg)]
     else:
-        sources = [(None, None, OmegaConf.to_container(cfg, resolve=True), None)]
+        sources = [(None, None, OmegaConf.to_container(cfg, resolve=True), None, None)]
     cells = sorted({grid_cell(p) for p, *_ in sources if p is not None})
     multi_cell = len(cells) > 1
-    for path, state, tcfg, vae in sources:
+    for path, state, tcfg, vae, readout in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
         run_env = env_cfg
         if obs_kind == "vision":
@@ -332,6 +338,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
                 obstacle_noise=noise,
                 vae=vae,
+                readout=readout,
                 seed=seed,
             )
             if cfg.policy == "learned":

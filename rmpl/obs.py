@@ -9,6 +9,9 @@
 ``vision`` (the paper's s_r = [q, qd, x, xd, z])::
 
     observation = [q, qd, x, xd, z]                                (20 + latent_dim)
+    readout adds  goal_hat, obstacles_hat, goal_hat - x, obstacles_hat - x   (+6 +6 n)
+
+(the positions a linear readout of z gives, :mod:`rmpl.vision.readout`; not the paper's)
 
 ``critic=privileged`` (vision only; an asymmetric critic, Pinto et al. 2018) adds::
 
@@ -169,12 +172,14 @@ def observation_transforms(
     out_key: str = "observation",
     obstacle_noise: float = 0.0,
     noise_seed: int = 0,
+    readout=None,
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
     ``obstacle_velocity`` (state only): add the obstacles' velocities (9) -- what a policy
     needs to tell a moving obstacle from a still one. ``critic="privileged"`` with ``vision``
-    also builds ``"critic_observation"`` (module docstring)."""
+    also builds ``"critic_observation"`` (module docstring). ``readout`` (vision): a
+    :class:`rmpl.vision.readout.LatentReadout` whose positions and offsets join the observation."""
     from rmpl.config import UsageError
 
     if obstacle_padding not in ("zeros", "repeat"):
@@ -186,8 +191,12 @@ def observation_transforms(
             f"eval.obstacle_noise={obstacle_noise} needs obs.kind=state with "
             "obs.obstacle_padding=zeros (it perturbs the privileged obstacle positions)"
         )
+    if readout is not None and kind != "vision":
+        raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
     if kind == "vision" and critic == "privileged":
-        own = observation_transforms(kind, relative, obstacle_padding, obstacle_velocity)
+        own = observation_transforms(
+            kind, relative, obstacle_padding, obstacle_velocity, readout=readout
+        )
         # the critic's state carries the relative features whatever ``relative`` says (for vision
         # it has no meaning): they were the better state input (docs/learning.md)
         priv = observation_transforms(
@@ -211,5 +220,11 @@ def observation_transforms(
             keys.append("obstacles_vel_padded" if repeat else "obstacles_vel")
         return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
     if kind == "vision":
-        return [CatTensors(in_keys=[*PROPRIO_KEYS, "z"], out_key=out_key, del_keys=False)]
+        keys, pre = [*PROPRIO_KEYS, "z"], []
+        if readout is not None:
+            from rmpl.vision.readout import LatentReadoutTransform
+
+            pre = [LatentReadoutTransform(readout)]
+            keys += list(LatentReadoutTransform.OUT)
+        return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
     raise ValueError(f"obs.kind={kind!r}; allowed: state, vision")

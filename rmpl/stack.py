@@ -1,7 +1,8 @@
 """Builders of the full env stack, one way through (docs/architecture.md)::
 
     ReachAvoidEnv (qdd in)  ->  RMPflowTransform (residual a in, qdd out, + r_ctrl)
-                            ->  [VAEEncoderTransform: pixels -> z]  ->  [RelativeFeatures]
+                            ->  [VAEEncoderTransform: pixels -> z]  ->  [LatentReadoutTransform]
+                            ->  [RelativeFeatures]
                             ->  CatTensors -> "observation"
 
 Every builder takes explicit arguments; only the entry points read the Hydra config.
@@ -103,6 +104,7 @@ def make_stack(
     obstacle_velocity: bool = False,
     critic: str = "same",
     obstacle_noise: float = 0.0,
+    readout=None,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -110,7 +112,8 @@ def make_stack(
     ``obstacle_velocity``: whether it carries the obstacles' velocities; ``critic="privileged"``
     (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic;
     ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
-    Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic) (:mod:`rmpl.obs`)."""
+    Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
+    positions read off z join the observation (:mod:`rmpl.vision.readout`) (:mod:`rmpl.obs`)."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -125,7 +128,7 @@ def make_stack(
         transforms.append(VAEEncoderTransform(vae, in_key="pixels", out_key="z"))
     transforms += observation_transforms(
         obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic,
-        obstacle_noise=obstacle_noise, noise_seed=seed,
+        obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
     )  # fmt: skip
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":

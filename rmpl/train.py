@@ -257,6 +257,17 @@ class Trainer:
             from rmpl.vision.cache import resolve_vae
 
             self.vae, self.vae_info = resolve_vae(cfg, self.task)
+        self.readout = None
+        if bool(cfg.obs.get("readout", False)):
+            if not vision:
+                raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
+            from rmpl.vision.readout import readout_counts, resolve_readout
+
+            counts = readout_counts(self.task.num_obstacles, self.task.min_obstacles)
+            self.readout, self.vae_info["readout"] = resolve_readout(
+                self.vae_info["path"], self.vae, counts, self.task.num_obstacles
+            )
+        if vision:
             (run_dir / "vae.json").write_text(json.dumps(self.vae_info, indent=2))
         rmp = to_container(cfg.rmp)
         # what every env of this run is built from (also the batched envs of rmpl.parallel)
@@ -268,6 +279,7 @@ class Trainer:
             obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
             critic=cfg.obs.get("critic", "same"),
             vae=self.vae,
+            readout=self.readout,
         )
         kw = dict(self.stack_kw, device=cfg.device)
         self.env = make_stack(self.task, seed=cfg.seed, **kw)

@@ -6,3 +6,4 @@ obstacle_padding: zeros # empty obstacle slots: zeros (as the env writes them) |
                         # present obstacle: the same world, as a 3-obstacle policy has seen it; rmpl/obs.py)
 obstacle_velocity: false  # append the obstacles' velocities (9) to the state (rpl_dynamic_state: true)
 critic: same           # the critic reads "observation" (privileged already; rmpl/obs.py)
+readout: false         # vision only (conf/obs/vision.yaml)

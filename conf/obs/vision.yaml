@@ -2,6 +2,8 @@
 kind: vision
 vae_checkpoint: null   # null: reuse a cached VAE with matching settings, or pretrain one first
 relative: false
+readout: false         # true: add the goal and obstacle positions a linear readout of z gives, and
+                       # their offsets from the end effector (rmpl/vision/readout.py; not the paper)
 critic: same           # same: the critic reads the actor's observation (the paper) | privileged:
                        # an asymmetric critic reading the privileged state (rmpl/obs.py; not the paper)
 obstacle_padding: zeros  # only for the privileged critic's state (conf/obs/state.yaml)

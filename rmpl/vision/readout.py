@@ -1,0 +1,201 @@
+"""Positions read off the latent: a linear readout of the goal and the obstacles from z.
+
+Not in the paper (its actor reads z alone). The readout is a ridge regression (the probe's,
+:func:`rmpl.vision.probe.ridge_fit`) from the frozen encoder's latent mean to the positions
+the pretraining collection recorded, fitted once per VAE and obstacle count and then frozen::
+
+    goal_hat        = W_g^T [z, 1]                              (3)
+    obstacles_hat_s = W_s^T [z, 1]     for slot s < n          (3 n)
+
+``W_g`` is fitted on every image of the collection, ``W_s`` on the images that hold exactly
+the training task's obstacle counts and have slot ``s`` filled (the slot means the same there as
+in training). The privileged labels enter pretraining only, as for the position head
+(``vision.label_weight``); at run time the readout sees nothing but z. Because it is linear in
+z, it adds no information: it hands the actor the positions in the form the state policy uses,
+together with the offsets from the end effector ``goal_hat - x`` and ``obstacles_hat_s - x``
+(:class:`LatentReadoutTransform`), which were worth 12 points to the state policy
+(docs/learning.md, Session 6, ``norel``).
+
+Held-out quality: the fit is scored first on held-out scenes (an 80/20 split by scene, the
+rms error per output in metres, ``metrics``), then refitted on all images.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from torchrl.data import Composite, Unbounded
+from torchrl.envs.transforms import Transform
+
+from rmpl.vision.probe import ridge_fit, ridge_predict
+
+FORMAT = "rmpl-latent-readout"
+
+
+@dataclass
+class LatentReadout:
+    """``w_goal`` (d+1, 3), ``w_obstacles`` (n, d+1, 3): the ridge weights, intercept last."""
+
+    w_goal: torch.Tensor
+    w_obstacles: torch.Tensor
+    metrics: dict
+
+    @property
+    def num_slots(self) -> int:
+        return int(self.w_obstacles.shape[0])
+
+    @property
+    def latent_dim(self) -> int:
+        return int(self.w_goal.shape[0]) - 1
+
+    def __call__(self, z: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """z (..., d) -> (goal_hat (..., 3), obstacles_hat (..., 3 n)), in z's dtype."""
+        wg, wo = self.w_goal.to(z), self.w_obstacles.to(z)
+        goal = z @ wg[:-1] + wg[-1]
+        obst = torch.einsum("...d,sdk->...sk", z, wo[:, :-1]) + wo[:, -1]
+        return goal, obst.flatten(-2)
+
+    def save(self, path: Path) -> None:
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save({"format": FORMAT, "w_goal": self.w_goal, "w_obstacles": self.w_obstacles,
+                    "metrics": self.metrics}, tmp)  # fmt: skip
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: Path) -> LatentReadout:
+        p = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(p, dict) or p.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a latent readout")
+        return cls(p["w_goal"].double(), p["w_obstacles"].double(), dict(p["metrics"]))
+
+
+def _rms(y: torch.Tensor, yhat: torch.Tensor) -> float:
+    """3-D rms error (m) of (N, 3) predictions."""
+    return float((y - yhat).square().sum(1).mean().sqrt())
+
+
+def fit_readout(
+    z: torch.Tensor,
+    goal: torch.Tensor,
+    obstacles: torch.Tensor,
+    mask: torch.Tensor,
+    counts: tuple[int, ...],
+    num_slots: int,
+    groups: torch.Tensor,
+    lam: float = 1e-3,
+    holdout: float = 0.2,
+) -> LatentReadout:
+    """The readout of the module docstring from latents ``z`` (N, d), labels ``goal`` (N, 3),
+    ``obstacles`` (N, M, 3) with ``mask`` (N, M); ``counts``: the obstacle counts whose images
+    fit the obstacle slots; ``groups`` (N,): scene ids for the held-out split."""
+    z, goal, obstacles = z.double(), goal.double(), obstacles.double()
+    n_ob = mask.sum(1)
+    in_counts = torch.isin(n_ob, torch.as_tensor(counts, dtype=n_ob.dtype))
+    scenes = torch.unique(groups)
+    perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
+    held = torch.isin(groups, perm[: int(len(perm) * holdout)])
+    metrics: dict = {"counts": list(counts), "n_images": len(z)}
+
+    def fit(rows: torch.Tensor, y: torch.Tensor, name: str) -> torch.Tensor:
+        tr, va = rows & ~held, rows & held
+        if int(tr.sum()) <= z.shape[1] + 1 or int(va.sum()) == 0:
+            raise ValueError(
+                f"readout {name}: {int(tr.sum())} training / {int(va.sum())} held-out images "
+                f"with obstacle counts {list(counts)} is too few"
+            )
+        w = ridge_fit(z[tr], y[tr], lam)
+        metrics[f"rms_m/{name}"] = _rms(y[va], ridge_predict(w, z[va]))
+        metrics[f"n_fit/{name}"] = int(rows.sum())
+        return ridge_fit(z[rows], y[rows], lam)
+
+    w_goal = fit(torch.ones(len(z), dtype=torch.bool), goal, "goal")
+    w_ob = [fit(in_counts & mask[:, s], obstacles[:, s], f"obstacle{s}") for s in range(num_slots)]
+    return LatentReadout(w_goal, torch.stack(w_ob), metrics)
+
+
+def readout_counts(num_obstacles: int, min_obstacles: int | None) -> tuple[int, ...]:
+    """The obstacle counts a task trains on."""
+    lo = num_obstacles if min_obstacles is None else int(min_obstacles)
+    return tuple(range(lo, int(num_obstacles) + 1))
+
+
+def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int) -> tuple:
+    """(readout, info) for the VAE at ``vae_path``: ``readout_n{counts}_s{slots}.pt`` beside it,
+    fitted from the VAE's own collection (its folder's ``dataset/``, else ``outputs/vae/data_*``
+    from the VAE's recorded settings) the first time it is asked for."""
+    from rmpl.config import UsageError
+    from rmpl.vision.cache import dataset_dir
+    from rmpl.vision.dataset import load_dataset
+    from rmpl.vision.probe import encode_dataset
+    from rmpl.vision.train_vae import scene_ids
+    from rmpl.vision.vae import load_vae
+
+    vdir = Path(vae_path).parent
+    path = vdir / f"readout_n{''.join(map(str, counts))}_s{num_slots}.pt"
+    with (vdir / ".readout.lock").open("w") as lock:  # parallel jobs: one fits, the others wait
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not path.exists():
+            _, meta = load_vae(vae_path)
+            settings = meta.get("settings")
+            data_dir = dataset_dir(settings) if settings else None
+            if (vdir / "dataset").exists():  # the layout of rmpl.pretrain without a shared cache
+                data_dir = vdir / "dataset"
+            if data_dir is None or not data_dir.exists():
+                raise UsageError(
+                    f"obs.readout=true fits its readout on the VAE's collection, which is not "
+                    f"here ({data_dir}); run python -m rmpl.pretrain with the run's env and "
+                    "vision settings"
+                )
+            data = load_dataset(data_dir)
+            print(f"[rmpl] fitting the latent readout of {vae_path} on {data_dir}", flush=True)
+            z, _ = encode_dataset(vae, data["pixels"])
+            ro = fit_readout(
+                z, data["goal_pos"], data["obstacles_pos"], data["obstacle_mask"].bool(),
+                counts, num_slots, scene_ids(data["goal_pos"]),
+            )  # fmt: skip
+            ro.save(path)
+    ro = LatentReadout.load(path)
+    print(f"[rmpl] latent readout {path}: held-out rms " + ", ".join(
+        f"{k.split('/')[1]} {v * 100:.1f} cm" for k, v in ro.metrics.items() if k.startswith("rms_m/")
+    ))  # fmt: skip
+    return ro, {"path": str(path), "metrics": json.loads(json.dumps(ro.metrics))}
+
+
+class LatentReadoutTransform(Transform):
+    """``z``, ``ee_pos`` -> ``goal_hat`` (3), ``obstacles_hat`` (3 n), ``goal_hat_rel`` =
+    goal_hat - x (3), ``obstacles_hat_rel`` = obstacles_hat_s - x (3 n)."""
+
+    OUT = ("goal_hat", "obstacles_hat", "goal_hat_rel", "obstacles_hat_rel")
+
+    def __init__(self, readout: LatentReadout):
+        super().__init__(in_keys=["z", "ee_pos"], out_keys=list(self.OUT))
+        self.readout = readout
+
+    def _call(self, td: TensorDictBase) -> TensorDictBase:
+        x = td.get("ee_pos")
+        goal, obst = self.readout(td.get("z"))
+        n = self.readout.num_slots
+        td.set("goal_hat", goal)
+        td.set("obstacles_hat", obst)
+        td.set("goal_hat_rel", goal - x)
+        rel = obst.unflatten(-1, (n, 3)) - x.unsqueeze(-2)
+        td.set("obstacles_hat_rel", rel.flatten(-2))
+        return td
+
+    def _reset(self, td, td_reset):
+        return self._call(td_reset)
+
+    def transform_observation_spec(self, spec: Composite) -> Composite:
+        n = self.readout.num_slots
+        for key, size in zip(self.OUT, (3, 3 * n, 3, 3 * n)):
+            spec[key] = Unbounded((size,), dtype=torch.float32, device=spec.device)
+        return spec
+
+
+__all__ = ["LatentReadout", "LatentReadoutTransform", "fit_readout", "resolve_readout"]

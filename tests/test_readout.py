@@ -1,0 +1,139 @@
+"""The latent readout (rmpl/vision/readout.py): the fit, the transform, and a run that uses it."""
+
+import json
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from smoke import CONF, compose_cfg, tiny_run
+
+from rmpl.config import UsageError
+from rmpl.vision.readout import (
+    LatentReadout,
+    LatentReadoutTransform,
+    fit_readout,
+    readout_counts,
+)
+
+
+def _synthetic(n=3000, d=8, noise=0.01, seed=0):
+    """Latents, and labels that are a known affine map of them plus noise; obstacle counts
+    cycle 1..3 and the slots beyond a row's count are empty."""
+    g = torch.Generator().manual_seed(seed)
+    z = torch.rand(n, d, generator=g) * 2 - 1
+    wg, bg = torch.randn(d, 3, generator=g), torch.randn(3, generator=g)
+    wo, bo = torch.randn(3, d, 3, generator=g), torch.randn(3, 3, generator=g)
+    goal = z @ wg + bg + noise * torch.randn(n, 3, generator=g)
+    obst = torch.einsum("nd,sdk->nsk", z, wo) + bo + noise * torch.randn(n, 3, 3, generator=g)
+    count = torch.arange(n) % 3 + 1
+    mask = torch.arange(3)[None] < count[:, None]
+    groups = torch.arange(n) // 10  # scenes of 10 images
+    return z, goal, obst, mask, groups, (wg, bg, wo, bo)
+
+
+def test_fit_recovers_an_affine_map_and_scores_held_out_scenes():
+    z, goal, obst, mask, groups, (wg, bg, wo, bo) = _synthetic()
+    ro = fit_readout(z, goal, obst, mask, (1, 2, 3), 2, groups)
+    assert ro.num_slots == 2 and ro.latent_dim == 8
+    assert torch.allclose(ro.w_goal[:-1].float(), wg, atol=5e-3)
+    assert torch.allclose(ro.w_goal[-1].float(), bg, atol=5e-3)
+    assert torch.allclose(ro.w_obstacles[1, :-1].float(), wo[1], atol=5e-3)
+    # held-out 3-D rms = the noise's (0.01 per axis -> 0.017)
+    assert ro.metrics["rms_m/goal"] == pytest.approx(0.01 * 3**0.5, rel=0.15)
+    # slot 1 exists in rows with 2 or 3 obstacles only
+    assert ro.metrics["n_fit/obstacle1"] == int(mask[:, 1].sum())
+    goal_hat, obst_hat = ro(z[:5])
+    assert obst_hat.shape == (5, 6)
+    assert torch.allclose(obst_hat.view(5, 2, 3)[:, 1].double(), (z[:5] @ wo[1] + bo[1]).double(),
+                          atol=0.01)  # fmt: skip
+
+
+def test_obstacle_slots_are_fitted_on_the_training_counts_only():
+    """Rows of other counts carry labels that no map of z explains: a fit restricted to the
+    training count is unaffected by them, one over all counts is not."""
+    z, goal, obst, mask, groups, (wg, bg, wo, bo) = _synthetic()
+    count = mask.sum(1)
+    obst = obst.clone()
+    obst[count != 1, 0] = torch.randn(int((count != 1).sum()), 3) * 5
+    only = fit_readout(z, goal, obst, mask, (1,), 1, groups)
+    mixed = fit_readout(z, goal, obst, mask, (1, 2, 3), 1, groups)
+    assert torch.allclose(only.w_obstacles[0, :-1].float(), wo[0], atol=1e-2)
+    assert only.metrics["rms_m/obstacle0"] < 0.03 < mixed.metrics["rms_m/obstacle0"]
+    assert only.metrics["n_fit/obstacle0"] == int((count == 1).sum())
+    assert readout_counts(1, None) == (1,) and readout_counts(3, 1) == (1, 2, 3)
+    with pytest.raises(ValueError, match="too few"):
+        fit_readout(z[:40], goal[:40], obst[:40], mask[:40], (1,), 1, groups[:40])
+
+
+def test_save_load_round_trip(tmp_path):
+    z, goal, obst, mask, groups, _ = _synthetic(600)
+    ro = fit_readout(z, goal, obst, mask, (1, 2, 3), 3, groups)
+    ro.save(tmp_path / "r.pt")
+    back = LatentReadout.load(tmp_path / "r.pt")
+    assert torch.equal(back.w_obstacles, ro.w_obstacles) and back.metrics == ro.metrics
+    torch.save({"x": 1}, tmp_path / "bad.pt")
+    with pytest.raises(ValueError, match="not a latent readout"):
+        LatentReadout.load(tmp_path / "bad.pt")
+
+
+def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
+    from rmpl.env import TaskConfig
+    from rmpl.stack import make_stack
+    from rmpl.vision.vae import BetaVAE
+
+    torch.manual_seed(0)
+    vae = BetaVAE(64, 16).eval()
+    z, goal, obst, mask, groups, _ = _synthetic(600, d=16)
+    ro = fit_readout(z, goal, obst, mask, (1,), 1, groups)
+    task = TaskConfig(pixels=True, horizon=5)
+    env = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
+                     readout=ro)  # fmt: skip
+    assert env.observation_spec["observation"].shape[-1] == 20 + 16 + 3 + 3 + 3 + 3
+    td = env.rollout(3)
+    g_hat, o_hat = ro(td["z"])
+    x = td["ee_pos"]
+    assert torch.allclose(td["goal_hat"], g_hat) and torch.allclose(td["obstacles_hat"], o_hat)
+    assert torch.allclose(td["goal_hat_rel"], g_hat - x)
+    assert torch.allclose(td["obstacles_hat_rel"], o_hat - x, atol=1e-6)
+    # the observation: the proprioception, z and the four readout keys (CatTensors sorts keys)
+    keys = sorted(["q", "qd", "ee_pos", "ee_vel", "z", *LatentReadoutTransform.OUT])
+    assert torch.equal(td["observation"], torch.cat([td[k] for k in keys], -1))
+    assert torch.equal(td["next", "observation"][:-1], td["observation"][1:])
+    with pytest.raises(UsageError, match="obs.readout"):
+        make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, readout=ro)
+    assert isinstance(env.transform[-2], LatentReadoutTransform)
+
+
+def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
+    """Pretrain a tiny VAE (its collection kept beside it), train with obs.readout=true, then
+    evaluate: the readout is fitted once on that collection and the evaluation reloads it."""
+    from rmpl.eval import run_eval
+    from rmpl.pretrain import pretrain
+    from rmpl.stack import task_config
+    from rmpl.train import train
+    from rmpl.vision.cache import vae_settings
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("config", overrides=["debug=smoke", "vision.dataset_size=256"])
+    task = task_config(OmegaConf.to_container(cfg.env, resolve=True), pixels=True)
+    vision = {**OmegaConf.to_container(cfg.vision, resolve=True), "num_threads": 1}
+    pretrain(task, OmegaConf.to_container(cfg.rmp, resolve=True), vision, out_dir=tmp_path / "vae",
+             settings=vae_settings(task, vision), progress=False)  # fmt: skip
+    common = ("debug=smoke", "env.horizon=12", f"obs.vae_checkpoint={tmp_path / 'vae' / 'vae.pt'}",
+              "obs.readout=true")  # fmt: skip
+    run = tmp_path / "run"
+    train(
+        compose_cfg(*tiny_run(30), *common, "trainer.warmup_steps=20", "trainer.demo_steps=0",
+                    experiment="rpl_single"),
+        run,
+    )  # fmt: skip
+    info = json.loads((run / "vae.json").read_text())["readout"]
+    assert info["path"] == str(tmp_path / "vae" / "readout_n1_s1.pt")
+    assert info["metrics"]["n_fit/goal"] == 256 and info["metrics"]["rms_m/obstacle0"] > 0
+    res = run_eval(compose_cfg("eval.trials=1", f"run={run}", *common, experiment="rpl_single"),
+                   tmp_path / "eval")  # fmt: skip
+    assert res["trials"] == 1
+    # a state run cannot ask for it
+    with pytest.raises(UsageError, match="obs.readout=true needs obs.kind=vision"):
+        train(compose_cfg(*tiny_run(30), "obs.readout=true"), tmp_path / "state")

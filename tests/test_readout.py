@@ -105,21 +105,26 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     assert isinstance(env.transform[-2], LatentReadoutTransform)
 
 
+@pytest.mark.slow
 def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
-    """Pretrain a tiny VAE (its collection kept beside it), train with obs.readout=true, then
-    evaluate: the readout is fitted once on that collection and the evaluation reloads it."""
+    """A tiny collection beside an (untrained) VAE, as rmpl.pretrain lays them out; train with
+    obs.readout=true, then evaluate: the readout is fitted once on that collection and the
+    evaluation reloads it."""
     from rmpl.eval import run_eval
-    from rmpl.pretrain import pretrain
     from rmpl.stack import task_config
     from rmpl.train import train
-    from rmpl.vision.cache import vae_settings
+    from rmpl.vision.collect import collect_brownian
+    from rmpl.vision.dataset import save_dataset
+    from rmpl.vision.vae import BetaVAE, save_vae
 
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        cfg = compose("config", overrides=["debug=smoke", "vision.dataset_size=256"])
+        cfg = compose("config", overrides=["debug=smoke"])
     task = task_config(OmegaConf.to_container(cfg.env, resolve=True), pixels=True)
-    vision = {**OmegaConf.to_container(cfg.vision, resolve=True), "num_threads": 1}
-    pretrain(task, OmegaConf.to_container(cfg.rmp, resolve=True), vision, out_dir=tmp_path / "vae",
-             settings=vae_settings(task, vision), progress=False)  # fmt: skip
+    data = collect_brownian(task, rmp=OmegaConf.to_container(cfg.rmp, resolve=True), size=256,
+                            episode_length=8, seed=0, progress=False)  # fmt: skip
+    save_dataset(data, tmp_path / "vae" / "dataset")
+    torch.manual_seed(0)
+    save_vae(tmp_path / "vae" / "vae.pt", BetaVAE(64, 16).eval(), {})
     common = ("debug=smoke", "env.horizon=12", f"obs.vae_checkpoint={tmp_path / 'vae' / 'vae.pt'}",
               "obs.readout=true")  # fmt: skip
     run = tmp_path / "run"

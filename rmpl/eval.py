@@ -303,6 +303,9 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     noise = float(cfg.eval.get("obstacle_noise", 0.0))  # m; rmpl.obs.ObstacleNoise (a diagnostic)
     if noise < 0:
         raise UsageError(f"eval.obstacle_noise={noise} must be >= 0 (metres)")
+    readout_src = str(cfg.eval.get("readout", "latent"))  # a diagnostic (rmpl.vision.readout)
+    if readout_src not in ("latent", "truth"):
+        raise UsageError(f"eval.readout={readout_src!r}; allowed: latent, truth")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -313,6 +316,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         sources = [(None, None, OmegaConf.to_container(cfg, resolve=True), None, None)]
     cells = sorted({grid_cell(p) for p, *_ in sources if p is not None})
     multi_cell = len(cells) > 1
+    if readout_src == "truth" and not any(s[4] is not None for s in sources):
+        raise UsageError(
+            "eval.readout=truth needs a policy trained with obs.readout=true (none of the "
+            "checkpoints to evaluate was)"
+        )
     for path, state, tcfg, vae, readout in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
         run_env = env_cfg
@@ -339,6 +347,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 obstacle_noise=noise,
                 vae=vae,
                 readout=readout,
+                readout_truth=readout_src == "truth",
                 seed=seed,
             )
             if cfg.policy == "learned":
@@ -365,6 +374,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     result = {"experiment": cfg.name, "policy": cfg.policy, "eval_seed": seed, **aggregate(groups)}
     if noise:
         result["obstacle_noise"] = noise
+    if readout_src != "latent":
+        result["readout"] = readout_src
     if render_notes:  # render settings taken from the training runs (render_settings)
         result["render_from_run"] = render_notes
     if counts != [None]:

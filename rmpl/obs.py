@@ -173,13 +173,15 @@ def observation_transforms(
     obstacle_noise: float = 0.0,
     noise_seed: int = 0,
     readout=None,
+    readout_truth: bool = False,
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
     ``obstacle_velocity`` (state only): add the obstacles' velocities (9) -- what a policy
     needs to tell a moving obstacle from a still one. ``critic="privileged"`` with ``vision``
     also builds ``"critic_observation"`` (module docstring). ``readout`` (vision): a
-    :class:`rmpl.vision.readout.LatentReadout` whose positions and offsets join the observation."""
+    :class:`rmpl.vision.readout.LatentReadout` whose positions and offsets join the observation
+    (``readout_truth``: the simulator's positions in their place, a diagnostic)."""
     from rmpl.config import UsageError
 
     if obstacle_padding not in ("zeros", "repeat"):
@@ -195,8 +197,9 @@ def observation_transforms(
         raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
     if kind == "vision" and critic == "privileged":
         own = observation_transforms(
-            kind, relative, obstacle_padding, obstacle_velocity, readout=readout
-        )
+            kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
+            readout_truth=readout_truth,
+        )  # fmt: skip
         # the critic's state carries the relative features whatever ``relative`` says (for vision
         # it has no meaning): they were the better state input (docs/learning.md)
         priv = observation_transforms(
@@ -224,7 +227,7 @@ def observation_transforms(
         if readout is not None:
             from rmpl.vision.readout import LatentReadoutTransform
 
-            pre = [LatentReadoutTransform(readout)]
+            pre = [LatentReadoutTransform(readout, truth=readout_truth)]
             keys += list(LatentReadoutTransform.OUT)
         return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
     raise ValueError(f"obs.kind={kind!r}; allowed: state, vision")

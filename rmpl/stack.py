@@ -105,6 +105,7 @@ def make_stack(
     critic: str = "same",
     obstacle_noise: float = 0.0,
     readout=None,
+    readout_truth: bool = False,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -113,7 +114,8 @@ def make_stack(
     (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic;
     ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
     Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
-    positions read off z join the observation (:mod:`rmpl.vision.readout`) (:mod:`rmpl.obs`)."""
+    positions read off z join the observation (:mod:`rmpl.vision.readout`; ``readout_truth``:
+    the simulator's positions instead, a diagnostic) (:mod:`rmpl.obs`)."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -129,6 +131,7 @@ def make_stack(
     transforms += observation_transforms(
         obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic,
         obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
+        readout_truth=readout_truth,
     )  # fmt: skip
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":

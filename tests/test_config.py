@@ -84,6 +84,14 @@ def test_position_head_experiment_changes_only_the_vae():
     assert cache_dir(sb) != cache_dir(sh)
 
 
+def test_rpl_single_readout_is_rpl_single_head_with_the_readout_and_the_privileged_critic():
+    head, ro = _compose("experiment=rpl_single_head"), _compose("experiment=rpl_single_readout")
+    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
+        assert head[group] == ro[group], group
+    assert {k for k in head.obs if head.obs[k] != ro.obs[k]} == {"critic", "readout"}
+    assert ro.obs.critic == "privileged" and ro.obs.readout is True
+
+
 def test_generalization_experiments_evaluate_their_training_runs():
     c = _compose("experiment=generalize_unseen")
     assert c.eval_of == "rpl_seen_shapes" and list(c.env.obstacle_shapes) == ["cylinder"]

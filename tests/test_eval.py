@@ -90,6 +90,15 @@ def test_obstacle_noise_is_recorded_and_a_negative_one_refused(trained, tmp_path
         run_eval(_cfg(*small, "eval.obstacle_noise=-0.1"), tmp_path / "c")
 
 
+def test_readout_truth_needs_a_readout_policy_and_a_known_source(trained, tmp_path):
+    small = ("debug=smoke", "eval.trials=1", "env.horizon=30", f"run={trained}")
+    with pytest.raises(UsageError, match="eval.readout=truth needs a policy trained with"):
+        run_eval(_cfg(*small, "eval.readout=truth"), tmp_path / "a")
+    with pytest.raises(UsageError, match="eval.readout='pixels'; allowed: latent, truth"):
+        run_eval(_cfg(*small, "eval.readout=pixels"), tmp_path / "b")
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
 def test_no_run_names_the_training_command(tmp_path):
     p = subprocess.run(
         [sys.executable, "-m", "rmpl.eval", "experiment=generalize_unseen", f"hydra.run.dir={tmp_path}/e"],

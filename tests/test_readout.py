@@ -102,6 +102,18 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     assert torch.equal(td["next", "observation"][:-1], td["observation"][1:])
     with pytest.raises(UsageError, match="obs.readout"):
         make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, readout=ro)
+    # eval.readout=truth: the same keys from the simulator's positions, z still from the image
+    true_env = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False,
+                          vae=vae, readout=ro, readout_truth=True)  # fmt: skip
+    assert (
+        true_env.observation_spec["observation"].shape == env.observation_spec["observation"].shape
+    )
+    td = true_env.rollout(2)
+    assert torch.equal(td["goal_hat"], td["goal_pos"])
+    assert torch.equal(
+        td["obstacles_hat"], td["obstacles"][..., 1:4]
+    )  # slot 0: [active, x, y, z, ...]
+    assert torch.allclose(td["obstacles_hat_rel"], td["obstacles"][..., 1:4] - td["ee_pos"])
     assert isinstance(env.transform[-2], LatentReadoutTransform)
 
 
@@ -138,7 +150,11 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     assert info["metrics"]["n_fit/goal"] == 256 and info["metrics"]["rms_m/obstacle0"] > 0
     res = run_eval(compose_cfg("eval.trials=1", f"run={run}", *common, experiment="rpl_single"),
                    tmp_path / "eval")  # fmt: skip
-    assert res["trials"] == 1
+    assert res["trials"] == 1 and "readout" not in res
+    truth = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=truth", *common,
+                                 experiment="rpl_single"), tmp_path / "truth")  # fmt: skip
+    assert truth["readout"] == "truth" and truth["trials"] == 1
+    assert len(list(run.glob("eval_rpl_single,*eval.readout=truth*.json"))) == 1  # its own copy
     # a state run cannot ask for it
     with pytest.raises(UsageError, match="obs.readout=true needs obs.kind=vision"):
         train(compose_cfg(*tiny_run(30), "obs.readout=true"), tmp_path / "state")

@@ -169,18 +169,32 @@ def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int)
 
 class LatentReadoutTransform(Transform):
     """``z``, ``ee_pos`` -> ``goal_hat`` (3), ``obstacles_hat`` (3 n), ``goal_hat_rel`` =
-    goal_hat - x (3), ``obstacles_hat_rel`` = obstacles_hat_s - x (3 n)."""
+    goal_hat - x (3), ``obstacles_hat_rel`` = obstacles_hat_s - x (3 n).
+
+    ``truth=True`` (a diagnostic, ``eval.readout=truth``): the same keys from the simulator's
+    ``goal_pos`` and obstacle slots instead of the readout (empty slots read 0), so that a
+    policy trained on the readout can be evaluated with perfect perception of the positions
+    (z itself still comes from the image)."""
 
     OUT = ("goal_hat", "obstacles_hat", "goal_hat_rel", "obstacles_hat_rel")
 
-    def __init__(self, readout: LatentReadout):
-        super().__init__(in_keys=["z", "ee_pos"], out_keys=list(self.OUT))
+    def __init__(self, readout: LatentReadout, truth: bool = False):
+        ins = ["z", "ee_pos"] + (["goal_pos", "obstacles"] if truth else [])
+        super().__init__(in_keys=ins, out_keys=list(self.OUT))
         self.readout = readout
+        self.truth = bool(truth)
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:
+        from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+
         x = td.get("ee_pos")
-        goal, obst = self.readout(td.get("z"))
         n = self.readout.num_slots
+        if self.truth:
+            goal = td.get("goal_pos")
+            ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
+            obst = (ob[..., :n, 1:4] * ob[..., :n, :1]).flatten(-2)
+        else:
+            goal, obst = self.readout(td.get("z"))
         td.set("goal_hat", goal)
         td.set("obstacles_hat", obst)
         td.set("goal_hat_rel", goal - x)

@@ -121,7 +121,10 @@ def load_learned(path: Path, device: str = "cpu"):
     if tcfg["obs"].get("readout", False):
         from rmpl.vision.readout import LatentReadout
 
-        readout = LatentReadout.load(Path(s["vae"]["readout"]["path"]))
+        try:
+            readout = LatentReadout.load(Path(s["vae"]["readout"]["path"]))
+        except ValueError as e:
+            raise UsageError(f"checkpoint={path}: {e}") from None
     return s, tcfg, vae, readout
 
 

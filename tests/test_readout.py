@@ -75,6 +75,12 @@ def test_save_load_round_trip(tmp_path):
     torch.save({"x": 1}, tmp_path / "bad.pt")
     with pytest.raises(ValueError, match="not a latent readout"):
         LatentReadout.load(tmp_path / "bad.pt")
+    (tmp_path / "cut.pt").write_bytes((tmp_path / "r.pt").read_bytes()[:100])
+    with pytest.raises(ValueError, match="cannot be read"):
+        LatentReadout.load(tmp_path / "cut.pt")
+    with pytest.raises(ValueError, match="cannot be read"):
+        LatentReadout.load(tmp_path / "missing.pt")
+    assert back.float().w_goal.dtype == torch.float32
 
 
 def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():

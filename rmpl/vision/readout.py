@@ -25,6 +25,8 @@ from __future__ import annotations
 import fcntl
 import json
 import os
+import pickle
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -69,10 +71,20 @@ class LatentReadout:
 
     @classmethod
     def load(cls, path: Path) -> LatentReadout:
-        p = torch.load(path, map_location="cpu", weights_only=True)
+        """Raises ValueError (one line) when ``path`` is missing, unreadable or not a readout."""
+        try:
+            p = torch.load(path, map_location="cpu", weights_only=True)
+        except (OSError, RuntimeError, EOFError, pickle.UnpicklingError, zipfile.BadZipFile) as e:
+            raise ValueError(
+                f"latent readout {path} cannot be read ({type(e).__name__}: {e})"
+            ) from None
         if not isinstance(p, dict) or p.get("format") != FORMAT:
             raise ValueError(f"{path} is not a latent readout")
         return cls(p["w_goal"].double(), p["w_obstacles"].double(), dict(p["metrics"]))
+
+    def float(self) -> LatentReadout:
+        """The same readout with float32 weights (what the env's transform multiplies by)."""
+        return LatentReadout(self.w_goal.float(), self.w_obstacles.float(), self.metrics)
 
 
 def _rms(y: torch.Tensor, yhat: torch.Tensor) -> float:
@@ -160,7 +172,10 @@ def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int)
                 counts, num_slots, scene_ids(data["goal_pos"]),
             )  # fmt: skip
             ro.save(path)
-    ro = LatentReadout.load(path)
+    try:
+        ro = LatentReadout.load(path)
+    except ValueError as e:
+        raise UsageError(f"obs.readout=true: {e}; delete it to fit it again") from None
     print(f"[rmpl] latent readout {path}: held-out rms " + ", ".join(
         f"{k.split('/')[1]} {v * 100:.1f} cm" for k, v in ro.metrics.items() if k.startswith("rms_m/")
     ))  # fmt: skip
@@ -181,7 +196,7 @@ class LatentReadoutTransform(Transform):
     def __init__(self, readout: LatentReadout, truth: bool = False):
         ins = ["z", "ee_pos"] + (["goal_pos", "obstacles"] if truth else [])
         super().__init__(in_keys=ins, out_keys=list(self.OUT))
-        self.readout = readout
+        self.readout = readout.float()  # cast once, not at every step
         self.truth = bool(truth)
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:

@@ -331,6 +331,13 @@ def test_probe_uses_held_out_images_and_masks(spheres):
     pos = data["obstacles_pos"][:, 0]
     ref = linear_probe(mu[one_tr], pos[one_tr], mu[one_va], pos[one_va])
     assert math.isclose(out["r2/obstacle_single"], float(ref.mean()), rel_tol=1e-6, abs_tol=1e-9)
+    # its half extents, probed the same way when the dataset has them
+    assert "r2/obstacle_single_size" not in out
+    data["obstacles_size"] = torch.rand(len(data), 3, 3, generator=torch.Generator().manual_seed(1))
+    size = data["obstacles_size"][:, 0]
+    ref_size = linear_probe(mu[one_tr], size[one_tr], mu[one_va], size[one_va])
+    got = probe_vae(vae, data, tr, va)["r2/obstacle_single_size"]
+    assert math.isclose(got, float(ref_size.mean()), rel_tol=1e-6, abs_tol=1e-9)
     # the training-scene score: the same ridge fit, scored on its own images (1 - SSE/SST there)
     w = ridge_fit(mu[one_tr], pos[one_tr])
     res = (pos[one_tr] - ridge_predict(w, mu[one_tr])).double()

@@ -8,7 +8,9 @@ Linear probe (ridge regression, closed form, on the latent means mu = E[z|o])
     where the mean is the held-out targets' own mean, so predicting a constant scores <= 0.
 Obstacle positions come with a mask (N, 3): slot s is probed only on images where it exists.
 ``r2/obstacle_single`` probes the one obstacle of the single-obstacle images (fit and scored on
-those only): the issue's target (R^2 >= 0.9), free of which slot holds which of several objects.
+those only): the issue's target (R^2 >= 0.9), free of which slot holds which of several objects;
+``r2/obstacle_single_size`` the same obstacle's half extents (mean over the three), when the
+dataset records them.
 ``r2_mlp/*``: the same held-out R^2 through a small MLP probe (:func:`mlp_probe`), for what z
 holds nonlinearly (the target stays the linear one).
 
@@ -197,6 +199,12 @@ def probe_vae(
             out["r2_train/obstacle_single"] = float(fit.mean())
             for ax, v in zip("xyz", r2.tolist()):
                 out[f"r2/obstacle_single/{ax}"] = v
+            if "obstacles_size" in keys:  # its half extents (what the position head never sees)
+                size = (dataset["obstacles_size"].float() * mask[..., None]).sum(1)
+                r2 = linear_probe(
+                    mu_tr[mtr], size[train_idx][mtr], mu_va[mva], size[val_idx][mva], lam
+                )
+                out["r2/obstacle_single_size"] = float(r2.mean())
             if mlp:
                 r2m = mlp_probe(mu_tr[mtr], pos[train_idx][mtr], mu_va[mva], pos[val_idx][mva])
                 out["r2_mlp/obstacle_single"] = float(r2m.mean())

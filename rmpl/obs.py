@@ -174,6 +174,7 @@ def observation_transforms(
     noise_seed: int = 0,
     readout=None,
     readout_truth: bool = False,
+    readout_noise: float = 0.0,
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -181,7 +182,9 @@ def observation_transforms(
     needs to tell a moving obstacle from a still one. ``critic="privileged"`` with ``vision``
     also builds ``"critic_observation"`` (module docstring). ``readout`` (vision): a
     :class:`rmpl.vision.readout.LatentReadout` whose positions and offsets join the observation
-    (``readout_truth``: the simulator's positions in their place, a diagnostic)."""
+    (``readout_truth``: the simulator's positions in their place, moved per episode by
+    ``readout_noise`` m per axis; a diagnostic, or the training input of
+    ``obs.readout_train=truth``)."""
     from rmpl.config import UsageError
 
     if obstacle_padding not in ("zeros", "repeat"):
@@ -198,7 +201,7 @@ def observation_transforms(
     if kind == "vision" and critic == "privileged":
         own = observation_transforms(
             kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
-            readout_truth=readout_truth,
+            readout_truth=readout_truth, readout_noise=readout_noise, noise_seed=noise_seed,
         )  # fmt: skip
         # the critic's state carries the relative features whatever ``relative`` says (for vision
         # it has no meaning): they were the better state input (docs/learning.md)
@@ -227,7 +230,11 @@ def observation_transforms(
         if readout is not None:
             from rmpl.vision.readout import LatentReadoutTransform
 
-            pre = [LatentReadoutTransform(readout, truth=readout_truth)]
+            pre = [
+                LatentReadoutTransform(
+                    readout, truth=readout_truth, noise=readout_noise, seed=noise_seed
+                )
+            ]
             keys += list(LatentReadoutTransform.OUT)
         return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
     raise ValueError(f"obs.kind={kind!r}; allowed: state, vision")

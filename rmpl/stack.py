@@ -106,6 +106,7 @@ def make_stack(
     obstacle_noise: float = 0.0,
     readout=None,
     readout_truth: bool = False,
+    readout_noise: float = 0.0,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -115,7 +116,8 @@ def make_stack(
     ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
     Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
     positions read off z join the observation (:mod:`rmpl.vision.readout`; ``readout_truth``:
-    the simulator's positions instead, a diagnostic) (:mod:`rmpl.obs`)."""
+    the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis)
+    (:mod:`rmpl.obs`)."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -131,7 +133,7 @@ def make_stack(
     transforms += observation_transforms(
         obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic,
         obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
-        readout_truth=readout_truth,
+        readout_truth=readout_truth, readout_noise=readout_noise,
     )  # fmt: skip
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":

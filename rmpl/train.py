@@ -88,6 +88,24 @@ def check_train_config(cfg: DictConfig) -> None:
             f"device={cfg.device} but no CUDA device is available here; use device=cpu"
         )
     check_collector_config(cfg)
+    readout_training_source(cfg.obs)
+
+
+def readout_training_source(obs: DictConfig) -> tuple[str, float]:
+    """(``obs.readout_train``, ``obs.readout_noise``), checked: where the actor's readout
+    positions come from while it trains (``latent``: the readout of z, as when deployed;
+    ``truth``: the simulator's, moved per episode by ``readout_noise`` m per axis). Evaluation
+    always uses the readout (``eval.readout`` for the truth diagnostic)."""
+    src, noise = str(obs.get("readout_train", "latent")), obs.get("readout_noise", 0.0)
+    if src not in ("latent", "truth"):
+        raise UsageError(f"obs.readout_train={src!r}; allowed: latent, truth")
+    if src == "truth" and not obs.get("readout", False):
+        raise UsageError("obs.readout_train=truth needs obs.readout=true")
+    if not isinstance(noise, float | int) or isinstance(noise, bool) or noise < 0:
+        raise UsageError(f"obs.readout_noise={noise!r} must be a non-negative number (metres)")
+    if noise and src != "truth":
+        raise UsageError(f"obs.readout_noise={noise} needs obs.readout_train=truth")
+    return src, float(noise)
 
 
 # --------------------------------------------------------------------------- n-step returns
@@ -258,6 +276,7 @@ class Trainer:
 
             self.vae, self.vae_info = resolve_vae(cfg, self.task)
         self.readout = None
+        readout_train, readout_noise = readout_training_source(cfg.obs)
         if bool(cfg.obs.get("readout", False)):
             if not vision:
                 raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
@@ -280,10 +299,15 @@ class Trainer:
             critic=cfg.obs.get("critic", "same"),
             vae=self.vae,
             readout=self.readout,
+            # obs.readout_train=truth: the actor trains on the simulator's positions (plus a
+            # per-episode offset of readout_noise m) and is evaluated on the readout's
+            readout_truth=readout_train == "truth",
+            readout_noise=readout_noise,
         )
         kw = dict(self.stack_kw, device=cfg.device)
         self.env = make_stack(self.task, seed=cfg.seed, **kw)
-        self.eval_env = make_stack(self.task, seed=cfg.eval.seed, **kw)
+        eval_kw = dict(kw, readout_truth=False, readout_noise=0.0)  # deployed as it will be
+        self.eval_env = make_stack(self.task, seed=cfg.eval.seed, **eval_kw)
         obs_spec = self.env.observation_spec["observation"]
         act_spec = self.env.action_spec
         a = cfg.algo

@@ -1,6 +1,7 @@
 """The latent readout (rmpl/vision/readout.py): the fit, the transform, and a run that uses it."""
 
 import json
+import re
 
 import pytest
 import torch
@@ -121,6 +122,36 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     )  # slot 0: [active, x, y, z, ...]
     assert torch.allclose(td["obstacles_hat_rel"], td["obstacles"][..., 1:4] - td["ee_pos"])
     assert isinstance(env.transform[-2], LatentReadoutTransform)
+    with pytest.raises(ValueError, match="needs truth=True"):
+        LatentReadoutTransform(ro, truth=False, noise=0.02)
+
+
+def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
+    """obs.readout_train=truth with obs.readout_noise: a per-episode offset of the given scale on
+    the goal and on each present obstacle, constant within an episode, redrawn at each reset."""
+    from rmpl.env import TaskConfig
+    from rmpl.stack import make_stack
+    from rmpl.vision.vae import BetaVAE
+
+    torch.manual_seed(0)
+    vae = BetaVAE(64, 16).eval()
+    z, goal, obst, mask, groups, _ = _synthetic(600, d=16)
+    ro = fit_readout(z, goal, obst, mask, (1,), 1, groups)
+    env = make_stack(TaskConfig(pixels=True, horizon=4), rmp={"baseline": True},
+                     obs_kind="vision", relative=False, vae=vae, readout=ro, readout_truth=True,
+                     readout_noise=0.05, seed=3)  # fmt: skip
+    offsets = []
+    for _ in range(6):
+        td = env.rollout(3, break_when_any_done=False)
+        e_goal = td["goal_hat"] - td["goal_pos"]
+        e_obst = td["obstacles_hat"] - td["obstacles"][..., 1:4]
+        assert torch.allclose(e_goal, e_goal[:1].expand_as(e_goal))  # one offset per episode
+        assert torch.allclose(e_obst, e_obst[:1].expand_as(e_obst), atol=1e-6)
+        assert torch.allclose(td["goal_hat_rel"], td["goal_hat"] - td["ee_pos"])
+        offsets.append(torch.cat([e_goal[0], e_obst[0]]))
+    off = torch.stack(offsets)
+    assert not torch.allclose(off[0], off[1])  # redrawn at reset
+    assert 0.02 < off.std().item() < 0.1  # N(0, 0.05^2) per axis, 36 draws
 
 
 @pytest.mark.slow
@@ -161,6 +192,30 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
                                  experiment="rpl_single"), tmp_path / "truth")  # fmt: skip
     assert truth["readout"] == "truth" and truth["trials"] == 1
     assert len(list(run.glob("eval_rpl_single,*eval.readout=truth*.json"))) == 1  # its own copy
+    # obs.readout_train=truth: the actor's env reads the simulator's positions (plus the
+    # per-episode offset), the evaluation env the readout's
+    from rmpl.train import Trainer
+
+    (tmp_path / "truth_run").mkdir()
+    tr = Trainer(
+        compose_cfg(*tiny_run(30), *common, "obs.readout_train=truth", "obs.readout_noise=0.01",
+                    experiment="rpl_single"),
+        tmp_path / "truth_run",
+    )  # fmt: skip
+    ro_train = next(t for t in tr.env.transform if isinstance(t, LatentReadoutTransform))
+    ro_eval = next(t for t in tr.eval_env.transform if isinstance(t, LatentReadoutTransform))
+    assert (ro_train.truth, ro_train.noise) == (True, 0.01)
+    assert (ro_eval.truth, ro_eval.noise) == (False, 0.0)
+    td = tr.env.rollout(2)
+    assert (td["goal_hat"] - td["goal_pos"]).abs().max() < 0.1
+    for bad, msg in (
+        ("obs.readout_train=pixels", "obs.readout_train='pixels'; allowed: latent, truth"),
+        ("obs.readout_noise=0.01", "obs.readout_noise=0.01 needs obs.readout_train=truth"),
+        ("obs.readout_noise=-1", "must be a non-negative number"),
+    ):
+        with pytest.raises(UsageError, match=re.escape(msg)):
+            train(compose_cfg(*tiny_run(30), *common, bad, experiment="rpl_single"),
+                  tmp_path / "bad")  # fmt: skip
     # a state run cannot ask for it
     with pytest.raises(UsageError, match="obs.readout=true needs obs.kind=vision"):
         train(compose_cfg(*tiny_run(30), "obs.readout=true"), tmp_path / "state")

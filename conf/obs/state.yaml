@@ -7,3 +7,5 @@ obstacle_padding: zeros # empty obstacle slots: zeros (as the env writes them) |
 obstacle_velocity: false  # append the obstacles' velocities (9) to the state (rpl_dynamic_state: true)
 critic: same           # the critic reads "observation" (privileged already; rmpl/obs.py)
 readout: false         # vision only (conf/obs/vision.yaml)
+readout_train: latent
+readout_noise: 0.0

@@ -4,6 +4,9 @@ vae_checkpoint: null   # null: reuse a cached VAE with matching settings, or pre
 relative: false
 readout: false         # true: add the goal and obstacle positions a linear readout of z gives, and
                        # their offsets from the end effector (rmpl/vision/readout.py; not the paper)
+readout_train: latent  # latent: the actor trains on the readout, as deployed | truth: on the
+                       # simulator's positions (evaluation still reads the readout; not the paper)
+readout_noise: 0.0     # truth only: a per-episode offset, m per axis, on each trained position
 critic: same           # same: the critic reads the actor's observation (the paper) | privileged:
                        # an asymmetric critic reading the privileged state (rmpl/obs.py; not the paper)
 obstacle_padding: zeros  # only for the privileged critic's state (conf/obs/state.yaml)

@@ -189,15 +189,28 @@ class LatentReadoutTransform(Transform):
     ``truth=True`` (a diagnostic, ``eval.readout=truth``): the same keys from the simulator's
     ``goal_pos`` and obstacle slots instead of the readout (empty slots read 0), so that a
     policy trained on the readout can be evaluated with perfect perception of the positions
-    (z itself still comes from the image)."""
+    (z itself still comes from the image). With ``truth`` the actor can also *train* on the
+    simulator's positions and be deployed on the readout's (``obs.readout_train=truth``).
+
+    ``noise`` (m, truth only): each position (the goal and every present obstacle) is moved by
+    an offset drawn once per episode, ``e ~ N(0, noise^2 I_3)`` -- the readout's error is
+    mostly such a per-scene bias (the same scene reads the same), so a policy trained on truth
+    plus this offset has seen errors of the size it meets when deployed on the readout."""
 
     OUT = ("goal_hat", "obstacles_hat", "goal_hat_rel", "obstacles_hat_rel")
 
-    def __init__(self, readout: LatentReadout, truth: bool = False):
+    def __init__(
+        self, readout: LatentReadout, truth: bool = False, noise: float = 0.0, seed: int = 0
+    ):
+        if noise < 0 or (noise > 0 and not truth):
+            raise ValueError(f"readout noise {noise} needs truth=True and must be >= 0")
         ins = ["z", "ee_pos"] + (["goal_pos", "obstacles"] if truth else [])
         super().__init__(in_keys=ins, out_keys=list(self.OUT))
         self.readout = readout.float()  # cast once, not at every step
         self.truth = bool(truth)
+        self.noise = float(noise)
+        self.gen = torch.Generator().manual_seed(int(seed))
+        self.offset = torch.zeros(1 + readout.num_slots, 3)  # goal, then the obstacle slots
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:
         from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
@@ -207,7 +220,9 @@ class LatentReadoutTransform(Transform):
         if self.truth:
             goal = td.get("goal_pos")
             ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
-            obst = (ob[..., :n, 1:4] * ob[..., :n, :1]).flatten(-2)
+            present = ob[..., :n, :1]
+            goal = goal + self.offset[0].to(goal)
+            obst = ((ob[..., :n, 1:4] + self.offset[1:].to(goal)) * present).flatten(-2)
         else:
             goal, obst = self.readout(td.get("z"))
         td.set("goal_hat", goal)
@@ -218,6 +233,8 @@ class LatentReadoutTransform(Transform):
         return td
 
     def _reset(self, td, td_reset):
+        if self.noise:
+            self.offset = torch.randn(self.offset.shape, generator=self.gen) * self.noise
         return self._call(td_reset)
 
     def transform_observation_spec(self, spec: Composite) -> Composite:

@@ -219,3 +219,20 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     # a state run cannot ask for it
     with pytest.raises(UsageError, match="obs.readout=true needs obs.kind=vision"):
         train(compose_cfg(*tiny_run(30), "obs.readout=true"), tmp_path / "state")
+
+
+def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
+    from rmpl.env import TaskConfig
+    from rmpl.vision.collect import collect_brownian
+    from rmpl.vision.dataset import save_dataset
+    from rmpl.vision.readout import resolve_readout
+    from rmpl.vision.vae import BetaVAE, save_vae
+
+    data = collect_brownian(TaskConfig(pixels=True), rmp={"baseline": True}, size=8,
+                            episode_length=4, seed=0, progress=False)  # fmt: skip
+    save_dataset(data, tmp_path / "dataset")
+    vae = BetaVAE(64, 16).eval()
+    save_vae(tmp_path / "vae.pt", vae, {})
+    with pytest.raises(UsageError, match=r"obs.readout=true: .*dataset: readout goal: .* too few"):
+        resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1)
+    assert not (tmp_path / "readout_n1_s1.pt").exists()  # nothing half-written

@@ -167,10 +167,13 @@ def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int)
             data = load_dataset(data_dir)
             print(f"[rmpl] fitting the latent readout of {vae_path} on {data_dir}", flush=True)
             z, _ = encode_dataset(vae, data["pixels"])
-            ro = fit_readout(
-                z, data["goal_pos"], data["obstacles_pos"], data["obstacle_mask"].bool(),
-                counts, num_slots, scene_ids(data["goal_pos"]),
-            )  # fmt: skip
+            try:
+                ro = fit_readout(
+                    z, data["goal_pos"], data["obstacles_pos"], data["obstacle_mask"].bool(),
+                    counts, num_slots, scene_ids(data["goal_pos"]),
+                )  # fmt: skip
+            except ValueError as e:  # too few images for a slot: a collection too small
+                raise UsageError(f"obs.readout=true: {data_dir}: {e}") from None
             ro.save(path)
     try:
         ro = LatentReadout.load(path)

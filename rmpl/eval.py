@@ -347,6 +347,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 ),
                 # part of the actor's input: always the training run's (off before it existed)
                 obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
+                obstacle_features=tcfg["obs"].get("obstacle_features", "full"),
                 obstacle_noise=noise,
                 vae=vae,
                 readout=readout,

@@ -5,6 +5,8 @@
     observation = [q, qd, x, xd, goal_pos, obstacles]            (53)
     relative=True adds  goal_pos - x  and per slot  p_i - x       (+3 +9 = 65)
     obstacle_velocity=True adds per slot v_i                       (+9)
+    obstacle_features=position zeroes each slot's half extents and shape (a diagnostic: what
+    the obstacle's size and shape are worth, which the image latent barely carries)
 
 ``vision`` (the paper's s_r = [q, qd, x, xd, z])::
 
@@ -131,6 +133,31 @@ class RelativeFeatures(Transform):
 
 
 CRITIC_CHOICES = ("same", "privileged")
+FEATURE_CHOICES = ("full", "position")
+
+
+class ObstaclePositionsOnly(Transform):
+    """``obstacles_pos_only`` = the obstacle slots of ``in_key`` with the half extents and the
+    shape one-hot set to 0: [active, p, 0, 0, 0, 0, 0, 0] per slot (``obstacle_features=
+    position``). The env's ``obstacles`` (teacher, metrics, a privileged critic) keep them."""
+
+    def __init__(self, in_key: str = "obstacles"):
+        super().__init__(in_keys=[in_key], out_keys=["obstacles_pos_only"])
+
+    def _call(self, td: TensorDictBase) -> TensorDictBase:
+        ob = td.get(self.in_keys[0]).unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES)).clone()
+        ob[..., 4:] = 0.0
+        td.set("obstacles_pos_only", ob.flatten(-2))
+        return td
+
+    def _reset(self, td, td_reset):
+        return self._call(td_reset)
+
+    def transform_observation_spec(self, spec: Composite) -> Composite:
+        spec["obstacles_pos_only"] = Unbounded(
+            (MAX_OBSTACLES * OBSTACLE_FEATURES,), dtype=torch.float32, device=spec.device
+        )
+        return spec
 
 
 class ObstacleNoise(Transform):
@@ -175,6 +202,7 @@ def observation_transforms(
     readout=None,
     readout_truth: bool = False,
     readout_noise: float = 0.0,
+    obstacle_features: str = "full",
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -198,6 +226,22 @@ def observation_transforms(
         )
     if readout is not None and kind != "vision":
         raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
+    if obstacle_features not in FEATURE_CHOICES:
+        raise UsageError(
+            f"obs.obstacle_features={obstacle_features!r}; allowed: {', '.join(FEATURE_CHOICES)}"
+        )
+    if obstacle_features != "full" and kind != "state":
+        raise UsageError("obs.obstacle_features=position needs obs.kind=state")
+    if kind == "state" and critic == "privileged" and obstacle_features != "full":
+        # the actor reads positions only, the critic the whole state (as for images)
+        own = observation_transforms(
+            kind, relative, obstacle_padding, obstacle_velocity, obstacle_noise=obstacle_noise,
+            noise_seed=noise_seed, obstacle_features=obstacle_features,
+        )  # fmt: skip
+        priv = observation_transforms(
+            "state", True, obstacle_padding, obstacle_velocity, out_key="critic_observation"
+        )
+        return own + priv
     if kind == "vision" and critic == "privileged":
         own = observation_transforms(
             kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
@@ -219,6 +263,9 @@ def observation_transforms(
         keys = [*PROPRIO_KEYS, "goal_pos", ob_key]
         if repeat:
             pre.append(RepeatObstaclePadding(velocities=obstacle_velocity))
+        if obstacle_features == "position":
+            pre.append(ObstaclePositionsOnly(ob_key))
+            keys[keys.index(ob_key)] = ob_key = "obstacles_pos_only"
         if relative:
             pre.append(RelativeFeatures(ob_key))
             keys += ["goal_rel", "obstacles_rel"]

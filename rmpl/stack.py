@@ -107,11 +107,13 @@ def make_stack(
     readout=None,
     readout_truth: bool = False,
     readout_noise: float = 0.0,
+    obstacle_features: str = "full",
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
     ``obstacle_padding``: how empty obstacle slots enter a state observation;
-    ``obstacle_velocity``: whether it carries the obstacles' velocities; ``critic="privileged"``
+    ``obstacle_velocity``: whether it carries the obstacles' velocities; ``obstacle_features``
+    (state): ``position`` hides the obstacles' size and shape; ``critic="privileged"``
     (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic;
     ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
     Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
@@ -134,6 +136,7 @@ def make_stack(
         obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic,
         obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
         readout_truth=readout_truth, readout_noise=readout_noise,
+        obstacle_features=obstacle_features,
     )  # fmt: skip
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":

@@ -297,6 +297,7 @@ class Trainer:
             obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
             obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
             critic=cfg.obs.get("critic", "same"),
+            obstacle_features=cfg.obs.get("obstacle_features", "full"),
             vae=self.vae,
             readout=self.readout,
             # obs.readout_train=truth: the actor trains on the simulator's positions (plus a

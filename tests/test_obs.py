@@ -94,6 +94,36 @@ def test_privileged_critic_observation_is_the_state_observation_of_the_same_step
         observation_transforms("vision", False, critic="oracle")
 
 
+def test_positions_only_hides_size_and_shape_from_the_actor_and_not_from_the_critic():
+    """obs.obstacle_features=position: the actor's observation is the full one with every
+    slot's half extents and shape one-hot at 0; critic=privileged keeps the full state."""
+    task = TaskConfig(num_obstacles=2, pixels=False)
+    kw = dict(rmp={"baseline": True}, obs_kind="state", relative=True, seed=4)
+    full = make_stack(task, **kw)
+    pos = make_stack(task, obstacle_features="position", critic="privileged", **kw)
+    tf, tp = full.reset(), pos.reset()
+    assert tp["observation"].shape == tf["observation"].shape
+    assert torch.equal(tp["critic_observation"], tf["observation"])
+    slots = tp["obstacles_pos_only"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    raw = tf["obstacles"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    assert torch.equal(slots[:, :4], raw[:, :4]) and not slots[:, 4:].any()
+    assert raw[:2, 4:].any()  # there was something to hide
+    # the observation differs exactly by the hidden entries (the two obstacles' 6 each)
+    diff = (tp["observation"] != tf["observation"]).sum().item()
+    assert diff == int((raw[:, 4:] != 0).sum())
+    assert torch.equal(tp["obstacles_rel"], tf["obstacles_rel"])  # positions are kept
+    check_env_specs(pos)  # after the comparison: it draws scenes from the env's RNG
+    # without privileged, the critic reads the actor's observation (no critic key)
+    assert (
+        "critic_observation"
+        not in make_stack(task, obstacle_features="position", **kw).observation_spec.keys()
+    )
+    with pytest.raises(UsageError, match="obs.obstacle_features='size'; allowed: full, position"):
+        observation_transforms("state", True, obstacle_features="size")
+    with pytest.raises(UsageError, match="obs.obstacle_features=position needs obs.kind=state"):
+        observation_transforms("vision", False, obstacle_features="position")
+
+
 def test_obstacle_noise_is_one_offset_per_episode_on_present_obstacles_only():
     """eval.obstacle_noise: the policy's obstacle positions move by e ~ N(0, s^2 I) drawn at each
     reset; within an episode e is constant; the env's own obstacles never move."""
@@ -139,3 +169,16 @@ def test_noise_curve_reads_eval_files_and_draws(tmp_path):
     assert [p["success"] for p in pts] == [1.0, 0.94, 0.7]
     out = plot(pts, tmp_path / "fig.png", {"VAE": 0.03})
     assert all(f.stat().st_size > 1000 for f in out)
+
+
+def test_a_state_run_with_positions_only_trains_its_critic_on_the_whole_state(tmp_path):
+    from smoke import compose_cfg, tiny_run
+
+    from rmpl.train import Trainer
+
+    cfg = compose_cfg(*tiny_run(30), "obs.obstacle_features=position", "obs.critic=privileged",
+                      experiment="rpl_single_state")  # fmt: skip
+    tr = Trainer(cfg, tmp_path)
+    assert tr.critic_key == "critic_observation"
+    td = tr.env.reset()
+    assert not td["observation"].equal(td["critic_observation"])  # the actor lacks the sizes

@@ -5,7 +5,9 @@ relative: true         # add goal - x and obstacle - x (per slot) to the state
 obstacle_padding: zeros # empty obstacle slots: zeros (as the env writes them) | repeat (copies of a
                         # present obstacle: the same world, as a 3-obstacle policy has seen it; rmpl/obs.py)
 obstacle_velocity: false  # append the obstacles' velocities (9) to the state (rpl_dynamic_state: true)
-critic: same           # the critic reads "observation" (privileged already; rmpl/obs.py)
+critic: same           # the critic reads "observation" (privileged already; rmpl/obs.py); privileged:
+                       # the whole state, when obstacle_features hides part of it from the actor
+obstacle_features: full  # full | position: the actor's obstacle slots without size and shape (a diagnostic)
 readout: false         # vision only (conf/obs/vision.yaml)
 readout_train: latent
 readout_noise: 0.0

@@ -11,3 +11,4 @@ critic: same           # same: the critic reads the actor's observation (the pap
                        # an asymmetric critic reading the privileged state (rmpl/obs.py; not the paper)
 obstacle_padding: zeros  # only for the privileged critic's state (conf/obs/state.yaml)
 obstacle_velocity: false
+obstacle_features: full  # state only (conf/obs/state.yaml)

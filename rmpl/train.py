@@ -241,7 +241,15 @@ def rng_state(env) -> dict:
         "numpy": np.random.get_state(),
         "python": random.getstate(),
         "env": base_env_of(env).composer_env.random_state.get_state(),
+        # per-episode offsets of obs.readout_noise (their own generator)
+        "noise": [(t.gen.get_state(), t.offset.clone()) for t in _noise_transforms(env)],
     }
+
+
+def _noise_transforms(env) -> list:
+    from rmpl.vision.readout import LatentReadoutTransform
+
+    return [t for t in getattr(env, "transform", []) if isinstance(t, LatentReadoutTransform)]
 
 
 def set_rng_state(env, s: dict) -> None:
@@ -251,6 +259,9 @@ def set_rng_state(env, s: dict) -> None:
     np.random.set_state(s["numpy"])
     random.setstate(s["python"])
     base_env_of(env).composer_env.random_state.set_state(s["env"])
+    for t, (gen, offset) in zip(_noise_transforms(env), s.get("noise", [])):
+        t.gen.set_state(gen)
+        t.offset = offset
 
 
 # --------------------------------------------------------------------------- the run

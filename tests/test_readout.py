@@ -152,6 +152,13 @@ def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
     off = torch.stack(offsets)
     assert not torch.allclose(off[0], off[1])  # redrawn at reset
     assert 0.02 < off.std().item() < 0.1  # N(0, 0.05^2) per axis, 36 draws
+    # a checkpoint's RNG states carry the offsets' generator: a resumed run draws the same ones
+    from rmpl.train import rng_state, set_rng_state
+
+    saved = rng_state(env)
+    first = env.reset()["goal_hat"]
+    set_rng_state(env, saved)
+    assert torch.equal(env.reset()["goal_hat"], first)
 
 
 @pytest.mark.slow

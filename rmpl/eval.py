@@ -348,6 +348,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 # part of the actor's input: always the training run's (off before it existed)
                 obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
                 obstacle_features=tcfg["obs"].get("obstacle_features", "full"),
+                actor_latent=bool(tcfg["obs"].get("actor_latent", True)),
                 obstacle_noise=noise,
                 vae=vae,
                 readout=readout,

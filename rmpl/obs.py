@@ -12,6 +12,8 @@
 
     observation = [q, qd, x, xd, z]                                (20 + latent_dim)
     readout adds  goal_hat, obstacles_hat, goal_hat - x, obstacles_hat - x   (+6 +6 n)
+    actor_latent=False (with readout) drops z: the image reaches the actor only through the
+    readout's positions
 
 (the positions a linear readout of z gives, :mod:`rmpl.vision.readout`; not the paper's)
 
@@ -203,6 +205,7 @@ def observation_transforms(
     readout_truth: bool = False,
     readout_noise: float = 0.0,
     obstacle_features: str = "full",
+    actor_latent: bool = True,
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -230,6 +233,8 @@ def observation_transforms(
         raise UsageError(
             f"obs.obstacle_features={obstacle_features!r}; allowed: {', '.join(FEATURE_CHOICES)}"
         )
+    if not actor_latent and (kind != "vision" or readout is None):
+        raise UsageError("obs.actor_latent=false needs obs.kind=vision with obs.readout=true")
     if obstacle_features != "full" and kind != "state":
         raise UsageError("obs.obstacle_features=position needs obs.kind=state")
     if kind == "state" and critic == "privileged" and obstacle_features != "full":
@@ -246,6 +251,7 @@ def observation_transforms(
         own = observation_transforms(
             kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
             readout_truth=readout_truth, readout_noise=readout_noise, noise_seed=noise_seed,
+            actor_latent=actor_latent,
         )  # fmt: skip
         # the critic's state carries the relative features whatever ``relative`` says (for vision
         # it has no meaning): they were the better state input (docs/learning.md)
@@ -273,7 +279,7 @@ def observation_transforms(
             keys.append("obstacles_vel_padded" if repeat else "obstacles_vel")
         return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
     if kind == "vision":
-        keys, pre = [*PROPRIO_KEYS, "z"], []
+        keys, pre = [*PROPRIO_KEYS, *(["z"] if actor_latent else [])], []
         if readout is not None:
             from rmpl.vision.readout import LatentReadoutTransform
 

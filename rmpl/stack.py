@@ -108,6 +108,7 @@ def make_stack(
     readout_truth: bool = False,
     readout_noise: float = 0.0,
     obstacle_features: str = "full",
+    actor_latent: bool = True,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -117,7 +118,8 @@ def make_stack(
     (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic;
     ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
     Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
-    positions read off z join the observation (:mod:`rmpl.vision.readout`; ``readout_truth``:
+    positions read off z join the observation (``actor_latent=False``: in place of z)
+    (:mod:`rmpl.vision.readout`; ``readout_truth``:
     the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis)
     (:mod:`rmpl.obs`)."""
     from rmpl.rmp.transform import RMPflowTransform
@@ -136,7 +138,7 @@ def make_stack(
         obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic,
         obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
         readout_truth=readout_truth, readout_noise=readout_noise,
-        obstacle_features=obstacle_features,
+        obstacle_features=obstacle_features, actor_latent=actor_latent,
     )  # fmt: skip
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":

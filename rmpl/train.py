@@ -309,6 +309,7 @@ class Trainer:
             obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
             critic=cfg.obs.get("critic", "same"),
             obstacle_features=cfg.obs.get("obstacle_features", "full"),
+            actor_latent=bool(cfg.obs.get("actor_latent", True)),
             vae=self.vae,
             readout=self.readout,
             # obs.readout_train=truth: the actor trains on the simulator's positions (plus a

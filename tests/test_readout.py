@@ -124,6 +124,16 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     assert isinstance(env.transform[-2], LatentReadoutTransform)
     with pytest.raises(ValueError, match="needs truth=True"):
         LatentReadoutTransform(ro, truth=False, noise=0.02)
+    # obs.actor_latent=false: the readout's keys in place of z
+    no_z = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
+                      readout=ro, actor_latent=False)  # fmt: skip
+    td = no_z.rollout(2)
+    keys = sorted(["q", "qd", "ee_pos", "ee_vel", *LatentReadoutTransform.OUT])
+    assert torch.equal(td["observation"], torch.cat([td[k] for k in keys], -1))
+    assert no_z.observation_spec["observation"].shape[-1] == 20 + 12
+    with pytest.raises(UsageError, match="obs.actor_latent=false needs obs.kind=vision with"):
+        make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
+                   actor_latent=False)  # fmt: skip
 
 
 def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
@@ -215,6 +225,13 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     assert (ro_eval.truth, ro_eval.noise) == (False, 0.0)
     td = tr.env.rollout(2)
     assert (td["goal_hat"] - td["goal_pos"]).abs().max() < 0.1
+    # obs.actor_latent=false: trains and evaluates on the readout's positions without z
+    no_z = tmp_path / "no_z"
+    train(compose_cfg(*tiny_run(30), *common, "obs.actor_latent=false", "trainer.demo_steps=0",
+                      "trainer.warmup_steps=20", experiment="rpl_single"), no_z)  # fmt: skip
+    res = run_eval(compose_cfg("eval.trials=1", f"run={no_z}", *common, experiment="rpl_single"),
+                   tmp_path / "eval_no_z")  # fmt: skip
+    assert res["trials"] == 1
     for bad, msg in (
         ("obs.readout_train=pixels", "obs.readout_train='pixels'; allowed: latent, truth"),
         ("obs.readout_noise=0.01", "obs.readout_noise=0.01 needs obs.readout_train=truth"),

@@ -11,3 +11,4 @@ obstacle_features: full  # full | position: the actor's obstacle slots without s
 readout: false         # vision only (conf/obs/vision.yaml)
 readout_train: latent
 readout_noise: 0.0
+actor_latent: true     # vision only

@@ -92,6 +92,18 @@ def test_rpl_single_readout_is_rpl_single_head_with_the_readout_and_the_privileg
     assert ro.obs.critic == "privileged" and ro.obs.readout is True
 
 
+def test_rpl_single_readout_truth_trains_on_noisy_true_positions():
+    ro, tr = (
+        _compose("experiment=rpl_single_readout"),
+        _compose("experiment=rpl_single_readout_truth"),
+    )
+    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
+        assert ro[group] == tr[group], group
+    assert {k for k in ro.obs if ro.obs[k] != tr.obs[k]} == {"readout_train", "readout_noise"}
+    assert tr.obs.readout_train == "truth" and tr.obs.readout_noise == 0.02
+    assert ro.obs.readout_train == "latent" and ro.obs.readout_noise == 0.0
+
+
 def test_generalization_experiments_evaluate_their_training_runs():
     c = _compose("experiment=generalize_unseen")
     assert c.eval_of == "rpl_seen_shapes" and list(c.env.obstacle_shapes) == ["cylinder"]

@@ -260,3 +260,30 @@ def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
     with pytest.raises(UsageError, match=r"obs.readout=true: .*dataset: readout goal: .* too few"):
         resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1)
     assert not (tmp_path / "readout_n1_s1.pt").exists()  # nothing half-written
+
+
+def test_the_error_split_is_a_per_scene_bias_plus_the_rest():
+    from rmpl.vision.readout import error_split
+
+    g = torch.Generator().manual_seed(0)
+    groups = torch.arange(400) // 10  # 40 scenes of 10 images
+    bias = torch.randn(40, 3, generator=g) * torch.tensor([0.01, 0.03, 0.02])
+    err = bias[groups] + 0.002 * torch.randn(400, 3, generator=g)
+    sp = {k: torch.tensor(v) for k, v in error_split(err, groups).items()}
+    # the squares add up (the within-scene part has zero mean per scene)
+    torch.testing.assert_close(sp["total"] ** 2, sp["scene_bias"] ** 2 + sp["within_scene"] ** 2)
+    assert torch.allclose(sp["within_scene"], torch.full((3,), 0.002), rtol=0.2)
+    assert sp["scene_bias"][1] > sp["scene_bias"][0]  # the axis with the larger bias
+    # one image per scene: everything is bias
+    one = error_split(err[:40], torch.arange(40))
+    assert max(one["within_scene"]) == 0.0
+
+
+def test_the_error_split_command_rejects_a_missing_vae_in_one_line(tmp_path, capsys):
+    from rmpl.vision.readout import main
+
+    with pytest.raises(SystemExit) as e:
+        main([str(tmp_path / "nope")])
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "\n" not in err

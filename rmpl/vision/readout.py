@@ -247,4 +247,72 @@ class LatentReadoutTransform(Transform):
         return spec
 
 
-__all__ = ["LatentReadout", "LatentReadoutTransform", "fit_readout", "resolve_readout"]
+def error_split(err: torch.Tensor, groups: torch.Tensor) -> dict[str, list[float]]:
+    """Readout errors (N, 3) of images grouped by scene (N,) -> rms per axis (m) of the whole
+    error, of its per-scene mean (the bias every image of a scene shares) and of the rest::
+
+        e_i = b_g(i) + w_i,   b_g = mean of e over scene g,   sum_i e_i^2 = sum_i b^2 + sum_i w^2
+
+    (the cross term vanishes because w sums to 0 within each scene)."""
+    _, inv = torch.unique(groups, return_inverse=True)
+    count = torch.bincount(inv).clamp_min(1)[:, None].to(err)
+    bias = (torch.zeros(int(inv.max()) + 1, err.shape[1]).to(err).index_add_(0, inv, err) / count)[
+        inv
+    ]
+    rms = lambda e: e.pow(2).mean(0).sqrt().tolist()  # noqa: E731
+    return {"total": rms(err), "scene_bias": rms(bias), "within_scene": rms(err - bias)}
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Print how the readout's error on a VAE's collection splits into a per-scene bias and a
+    within-scene part: ``python -m rmpl.vision.readout VAE_DIR [--images N]`` (in-sample: the
+    images the readout was fitted on)."""
+    import argparse
+
+    from rmpl.vision.dataset import load_dataset
+    from rmpl.vision.probe import encode_dataset
+    from rmpl.vision.train_vae import scene_ids
+    from rmpl.vision.vae import load_vae
+
+    ap = argparse.ArgumentParser(description=main.__doc__.split("\n")[0])
+    ap.add_argument("vae_dir", type=Path)
+    ap.add_argument("--images", type=int, default=8000, help="the collection's first N images")
+    ap.add_argument("--readout", default="readout_n1_s1.pt", help="file in VAE_DIR")
+    a = ap.parse_args(argv)
+    try:
+        vae, meta = load_vae(a.vae_dir / "vae.pt")
+        ro = LatentReadout.load(a.vae_dir / a.readout)
+    except (OSError, ValueError) as e:
+        import sys
+
+        print(f"error: {a.vae_dir}: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    data_dir = a.vae_dir / "dataset"
+    if not data_dir.exists():
+        from rmpl.vision.cache import dataset_dir
+
+        data_dir = dataset_dir(meta["settings"])
+    data = load_dataset(data_dir)
+    n = min(a.images, len(data["goal_pos"]))
+    z, _ = encode_dataset(vae, data["pixels"][:n])
+    goal, obst = ro(z)
+    groups = scene_ids(data["goal_pos"][:n])
+    mask = data["obstacle_mask"][:n].bool()
+    rows = {"goal": (goal - data["goal_pos"][:n].float(), torch.ones(n, dtype=torch.bool))}
+    single = mask.sum(1) == 1
+    e0 = obst.view(n, -1, 3)[:, 0] - data["obstacles_pos"][:n, 0].float()
+    rows["obstacle0 (single-obstacle images)"] = (e0, single & mask[:, 0])
+    print(f"{a.vae_dir / a.readout} on {n} images of {data_dir} (in-sample), rms per axis x/y/z:")
+    for name, (e, keep) in rows.items():
+        sp = error_split(e[keep], groups[keep])
+        print(f"  {name}: " + "; ".join(
+            f"{k} " + " / ".join(f"{100 * v:.2f}" for v in vals) + " cm" for k, vals in sp.items()
+        ))  # fmt: skip
+
+
+__all__ = [
+    "LatentReadout", "LatentReadoutTransform", "error_split", "fit_readout", "resolve_readout",
+]  # fmt: skip
+
+if __name__ == "__main__":
+    main()

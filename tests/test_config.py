@@ -104,6 +104,21 @@ def test_rpl_single_readout_truth_trains_on_noisy_true_positions():
     assert ro.obs.readout_train == "latent" and ro.obs.readout_noise == 0.0
 
 
+def test_seen_shapes_readout_truth_is_experiment_a_recipe_on_the_seen_shapes():
+    """Experiment C with the session-10 recipe: rpl_single_readout_truth but for the shapes;
+    its evaluation twin changes only the shapes (to the unseen cylinder) and names its runs."""
+    a = _compose("experiment=rpl_single_readout_truth")
+    c = _compose("experiment=rpl_seen_shapes_readout_truth")
+    u = _compose("experiment=generalize_unseen_readout_truth")
+    for group in ("vision", "obs", "rmp", "algo", "trainer", "eval"):
+        assert a[group] == c[group] == u[group], group
+    assert {k for k in a.env if a.env[k] != c.env[k]} == {"obstacle_shapes"}
+    assert {k for k in c.env if c.env[k] != u.env[k]} == {"obstacle_shapes"}
+    assert sorted(c.env.obstacle_shapes) == ["cuboid", "sphere"]
+    assert list(u.env.obstacle_shapes) == ["cylinder"]
+    assert u.eval_of == "rpl_seen_shapes_readout_truth"
+
+
 def test_generalization_experiments_evaluate_their_training_runs():
     c = _compose("experiment=generalize_unseen")
     assert c.eval_of == "rpl_seen_shapes" and list(c.env.obstacle_shapes) == ["cylinder"]

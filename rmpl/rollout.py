@@ -11,6 +11,11 @@ Shared by the training loop's periodic evaluation and by ``rmpl.eval``. Metrics 
     path_length        sum ||x_{t+1} - x_t|| of the end effector (m)
     mean_jerk          mean ||d^3 x / dt^3|| of the end effector (m/s^3), a smoothness measure
     return, r_collide, r_goal, r_dist, r_ctrl, length, action_abs, action_saturated
+    readout_goal_error, readout_obstacle_error
+                       with a readout policy (``obs.readout=true``): the mean over the episode's
+                       steps of ||p_hat - p|| between the position the actor read and the
+                       simulator's, for the goal and (averaged over the present slots) the
+                       obstacles (m); None without a readout
 """
 
 from __future__ import annotations
@@ -50,6 +55,7 @@ class EpisodeStats:
         self.min_clear = float("inf")
         self.lim = robot.joint_limits()
         self.min_margin = float("inf")
+        self.ro_goal, self.ro_obst = [], []
 
     def start(self, td: TensorDictBase) -> None:
         self.ee.append(td["ee_pos"].cpu().numpy().astype(np.float64))
@@ -76,6 +82,10 @@ class EpisodeStats:
         self.length += 1
         self.ee.append(nxt["ee_pos"].cpu().numpy().astype(np.float64))
         self._geometry(nxt)
+        if "goal_hat" in nxt.keys():
+            g, o = readout_errors(nxt)
+            self.ro_goal.append(g)
+            self.ro_obst += [o] if o is not None else []
         self.last = nxt
 
     def result(self) -> dict:
@@ -106,7 +116,24 @@ class EpisodeStats:
             "start_goal_dist": float(np.linalg.norm(task.start_pos - task.goal_pos)),
             "num_obstacles": len(task.active_obstacles),
             "obstacle_offset": _obstacle_offset(task),
+            "readout_goal_error": float(np.mean(self.ro_goal)) if self.ro_goal else None,
+            "readout_obstacle_error": float(np.mean(self.ro_obst)) if self.ro_obst else None,
         }
+
+
+def readout_errors(td: TensorDictBase) -> tuple[float, float | None]:
+    """||goal_hat - goal_pos|| and the mean over present obstacle slots of
+    ||obstacles_hat_s - p_s|| (m; None if no slot is present) of one unbatched step."""
+    from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+
+    goal = float(torch.linalg.vector_norm(td["goal_hat"] - td["goal_pos"]))
+    hat = td["obstacles_hat"].reshape(-1, 3)
+    ob = td["obstacles"].reshape(MAX_OBSTACLES, OBSTACLE_FEATURES)[: hat.shape[0]]
+    present = ob[:, 0] > 0.5
+    if not bool(present.any()):
+        return goal, None
+    err = torch.linalg.vector_norm(hat - ob[:, 1:4], dim=-1)[present]
+    return goal, float(err.mean())
 
 
 def _obstacle_offset(task) -> float:
@@ -185,4 +212,20 @@ def summarize(trials: list[dict]) -> dict:
         else None,
         "mean_jerk": float(np.mean([t["mean_jerk"] for t in trials])) if n else float("nan"),
         "mean_return": float(np.mean([t["return"] for t in trials])) if n else float("nan"),
+        **_readout_summary(trials),
     }
+
+
+def _readout_summary(trials: list[dict]) -> dict:
+    """Mean readout errors over all trials and split by success vs not (m): do the failures
+    come with the larger errors? Empty without a readout policy."""
+    out = {}
+    for key in ("readout_goal_error", "readout_obstacle_error"):
+        errs = [(t[key], t["outcome"] == "success") for t in trials if t.get(key) is not None]
+        if not errs:
+            continue
+        out[f"mean_{key}"] = float(np.mean([e for e, _ in errs]))
+        for name, want in (("success", True), ("other", False)):
+            part = [e for e, ok in errs if ok == want]
+            out[f"mean_{key}_{name}"] = float(np.mean(part)) if part else None
+    return out

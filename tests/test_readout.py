@@ -3,6 +3,7 @@
 import json
 import re
 
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -162,6 +163,24 @@ def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
     off = torch.stack(offsets)
     assert not torch.allclose(off[0], off[1])  # redrawn at reset
     assert 0.02 < off.std().item() < 0.1  # N(0, 0.05^2) per axis, 36 draws
+    # rmpl.eval's per-trial readout error: here the norm of the episode's offset, exactly
+    from rmpl.rollout import run_episode, summarize
+
+    def zero(td):
+        return td.set("action", torch.zeros(7))
+
+    trials = []
+    for scene in (11, 12):
+        r = run_episode(env, zero, seed=scene, geometry=False)
+        off = env.transform[-2].offset  # drawn at the episode's reset: goal, then the slots
+        assert r["readout_goal_error"] == pytest.approx(float(off[0].norm()), rel=1e-4)
+        if r["num_obstacles"]:
+            assert r["readout_obstacle_error"] == pytest.approx(float(off[1].norm()), rel=1e-4)
+        trials.append(r)
+    summary = summarize(trials)
+    assert summary["mean_readout_goal_error"] == pytest.approx(
+        np.mean([t["readout_goal_error"] for t in trials])
+    )
     # a checkpoint's RNG states carry the offsets' generator: a resumed run draws the same ones
     from rmpl.train import rng_state, set_rng_state
 

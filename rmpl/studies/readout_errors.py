@@ -1,0 +1,125 @@
+"""``python -m rmpl.studies.readout_errors EVAL_JSON... [--bins 3] [--out PNG]``: do a readout
+policy's failures come with the readout's larger errors?
+
+Each ``eval.json`` is an ``rmpl.eval`` result of a policy trained with ``obs.readout=true``: its
+per-trial records carry ``readout_goal_error`` and ``readout_obstacle_error``, the mean over the
+episode's steps of ``||p_hat - p||`` between the position the actor read and the simulator's
+(rmpl/rollout.py). The trials of all files are pooled and split into ``--bins`` quantile bins
+of each error; per bin the table gives the trials, the success rate and the collision rate,
+with the binomial standard error ``sqrt(p (1 - p) / n)``. If the failures came from the
+readout's error, the success rate would fall from the first bin to the last.
+
+Also prints the mean error over successes and over the other trials, per file and pooled.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+KEYS = ("readout_obstacle_error", "readout_goal_error")
+
+
+def load_trials(paths: list[Path]) -> list[dict]:
+    """The per-trial records of every file that carry readout errors (ValueError if none)."""
+    out = []
+    for p in paths:
+        d = json.loads(Path(p).read_text())
+        rows = [t for t in d.get("per_trial", []) if t.get(KEYS[0]) is not None]
+        out += [{**t, "file": str(p)} for t in rows]
+    if not out:
+        raise ValueError("no trial with readout errors (evaluate a policy with obs.readout=true)")
+    return out
+
+
+def binned(trials: list[dict], key: str, bins: int) -> list[dict]:
+    """Quantile bins of ``key``: lo, hi (m), n, success and collision rates with their
+    standard errors. Every trial falls in exactly one bin."""
+    vals = np.array([t[key] for t in trials], float)
+    edges = np.quantile(vals, np.linspace(0, 1, bins + 1))
+    idx = np.clip(np.searchsorted(edges, vals, side="right") - 1, 0, bins - 1)
+    rows = []
+    for b in range(bins):
+        part = [t for t, i in zip(trials, idx) if i == b]
+        n = len(part)
+        row = {"lo": float(edges[b]), "hi": float(edges[b + 1]), "n": n}
+        for name, hit in (("success", lambda t: t["outcome"] == "success"),
+                          ("collision", lambda t: bool(t["collided"]))):  # fmt: skip
+            p = sum(map(hit, part)) / n if n else float("nan")
+            row[name] = p
+            row[f"{name}_se"] = math.sqrt(p * (1 - p) / n) if n else float("nan")
+        rows.append(row)
+    return rows
+
+
+def plot(tables: dict[str, list[dict]], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(tables), figsize=(5.2 * len(tables), 3.6), squeeze=False)
+    for ax, (key, rows) in zip(axes[0], tables.items()):
+        x = np.arange(len(rows))
+        for name, off, color in (("success", -0.2, "tab:green"), ("collision", 0.2, "tab:red")):
+            ax.bar(x + off, [100 * r[name] for r in rows], 0.4,
+                   yerr=[100 * r[f"{name}_se"] for r in rows], capsize=3, color=color, label=name)  # fmt: skip
+        ax.set_xticks(x, [f"{100 * r['lo']:.1f}-{100 * r['hi']:.1f}\n(n={r['n']})" for r in rows])
+        ax.set_xlabel(f"{key.removeprefix('readout_').replace('_', ' ')} (cm, quantile bins)")
+        ax.set_ylabel("% of trials")
+        ax.set_ylim(0, 105)
+        ax.grid(alpha=0.3, axis="y")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    files = [out.with_suffix(".png"), out.with_suffix(".svg")]
+    for f in files:
+        fig.savefig(f, dpi=120)
+    plt.close(fig)
+    return files
+
+
+def _mean(trials, key, ok):
+    v = [t[key] for t in trials if (t["outcome"] == "success") == ok]
+    return f"{100 * np.mean(v):.2f} cm (n={len(v)})" if v else "-"
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("evals", nargs="+", type=Path)
+    p.add_argument("--bins", type=int, default=3)
+    p.add_argument("--out", type=Path, help="figure path (.png and .svg)")
+    a = p.parse_args(argv)
+    if a.bins < 1:
+        print(f"error: --bins={a.bins}: must be >= 1", file=sys.stderr)
+        raise SystemExit(2)
+    try:
+        trials = load_trials(a.evals)
+    except (OSError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    print(f"{len(trials)} trials from {len(a.evals)} file(s)")
+    for f in sorted({t["file"] for t in trials}) + ["pooled"]:
+        ts = trials if f == "pooled" else [t for t in trials if t["file"] == f]
+        for key in KEYS:
+            print(f"  {f}: {key}: success {_mean(ts, key, True)}, other {_mean(ts, key, False)}")
+    tables = {key: binned(trials, key, a.bins) for key in KEYS}
+    for key, rows in tables.items():
+        print(f"\n{key} (pooled)   n   success     collision")
+        for r in rows:
+            print(f"  {100 * r['lo']:5.2f}-{100 * r['hi']:5.2f} cm  {r['n']:3d}  "
+                  f"{r['success']:4.0%} +- {r['success_se']:3.0%}  "
+                  f"{r['collision']:4.0%} +- {r['collision_se']:3.0%}")  # fmt: skip
+    if a.out:
+        for f in plot(tables, a.out):
+            print(f"[rmpl.studies.readout_errors] wrote {f}")
+
+
+if __name__ == "__main__":
+    main()

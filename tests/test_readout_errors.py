@@ -1,0 +1,68 @@
+"""rmpl.studies.readout_errors: quantile bins of per-trial readout errors against outcomes."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from rmpl.studies.readout_errors import binned, load_trials, main
+
+
+def _eval_json(path, errors, outcomes, collided):
+    trials = [
+        {"outcome": o, "collided": c, "readout_obstacle_error": e, "readout_goal_error": 2 * e}
+        for e, o, c in zip(errors, outcomes, collided)
+    ]
+    path.write_text(json.dumps({"trials": len(trials), "per_trial": trials}))
+    return path
+
+
+def test_bins_partition_the_trials_and_count_outcomes(tmp_path):
+    rng = np.random.default_rng(0)
+    err = rng.uniform(0.0, 0.1, 60)
+    # failures only among the largest errors: the last tercile holds every collision
+    big = err > np.quantile(err, 2 / 3)
+    out = ["failure" if b and i % 2 else "success" for i, b in enumerate(big)]
+    col = [o == "failure" for o in out]
+    a = _eval_json(tmp_path / "a.json", err[:30], out[:30], col[:30])
+    b = _eval_json(tmp_path / "b.json", err[30:], out[30:], col[30:])
+    trials = load_trials([a, b])
+    rows = binned(trials, "readout_obstacle_error", 3)
+    assert sum(r["n"] for r in rows) == 60
+    assert rows[0]["success"] == rows[1]["success"] == 1.0
+    n_fail = sum(o == "failure" for o in out)
+    assert rows[2]["collision"] == pytest.approx(n_fail / rows[2]["n"])
+    assert rows[2]["success_se"] == pytest.approx(
+        np.sqrt(rows[2]["success"] * (1 - rows[2]["success"]) / rows[2]["n"])
+    )
+    assert rows[0]["lo"] == pytest.approx(err.min()) and rows[2]["hi"] == pytest.approx(err.max())
+    main([str(a), str(b), "--out", str(tmp_path / "fig.png")])
+    assert (tmp_path / "fig.png").stat().st_size > 0 and (tmp_path / "fig.svg").exists()
+
+
+def test_files_without_readout_errors_are_one_line_exit_2(tmp_path):
+    p = tmp_path / "e.json"
+    p.write_text(json.dumps({"per_trial": [{"outcome": "success", "readout_goal_error": None}]}))
+    r = subprocess.run([sys.executable, "-m", "rmpl.studies.readout_errors", str(p)],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0 and "obs.readout" in r.stderr
+
+
+def test_readout_fits_find_a_quadratic_map_the_linear_one_misses():
+    """rmpl.studies.readout_fits on a target that is exactly quadratic in u: the quadratic ridge
+    recovers it (held-out error ~0), the linear one cannot, and the MLP lies in between."""
+    import torch
+
+    from rmpl.studies.readout_fits import compare, quadratic
+
+    g = torch.Generator().manual_seed(0)
+    u = torch.randn(2000, 4, generator=g, dtype=torch.float64)
+    assert quadratic(u).shape == (2000, 4 + 10)
+    y = torch.stack([u[:, 0] * u[:, 1], u[:, 2] ** 2, u[:, 3]], 1) * 0.05
+    held = torch.arange(2000) >= 1600
+    res = compare(u, y, held, epochs=20)
+    assert res["quadratic"][1] < 0.05  # cm: exact up to the ridge's shrinkage
+    assert res["linear"][1] > 5.0
+    assert res["quadratic"][1] < res["mlp"][1] < res["linear"][1]

@@ -48,14 +48,9 @@ def plot(points: list[dict], out: Path, marks: dict[str, float] | None = None) -
     ax.set_ylim(-5, 105)
     ax.grid(alpha=0.3)
     ax.legend(loc="center left")
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    files = [out.with_suffix(".png"), out.with_suffix(".svg")]
-    for f in files:
-        fig.savefig(f, dpi=120)
-    plt.close(fig)
-    return files
+    from rmpl.studies import save_figure
+
+    return save_figure(fig, out)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -75,14 +75,9 @@ def plot(tables: dict[str, list[dict]], out: Path) -> list[Path]:
         ax.set_ylim(0, 105)
         ax.grid(alpha=0.3, axis="y")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    files = [out.with_suffix(".png"), out.with_suffix(".svg")]
-    for f in files:
-        fig.savefig(f, dpi=120)
-    plt.close(fig)
-    return files
+    from rmpl.studies import save_figure
+
+    return save_figure(fig, out)
 
 
 def _mean(trials, key, ok):

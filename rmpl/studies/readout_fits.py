@@ -18,7 +18,6 @@ than the linear readout gets out of it.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 import torch
@@ -72,25 +71,15 @@ def compare(u: torch.Tensor, y: torch.Tensor, held: torch.Tensor, epochs: int) -
 
 
 def main(argv: list[str] | None = None) -> None:
-    from rmpl.vision.cache import dataset_dir
-    from rmpl.vision.dataset import load_dataset
     from rmpl.vision.probe import encode_dataset
+    from rmpl.vision.readout import vae_and_collection
     from rmpl.vision.train_vae import scene_ids
-    from rmpl.vision.vae import load_vae
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("vae_dir", type=Path)
     p.add_argument("--epochs", type=int, default=60, help="MLP epochs (0: no MLP)")
     a = p.parse_args(argv)
-    try:
-        vae, meta = load_vae(a.vae_dir / "vae.pt")
-    except (OSError, ValueError) as e:
-        print(f"error: {a.vae_dir}: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
-    data_dir = a.vae_dir / "dataset"
-    if not data_dir.exists():
-        data_dir = dataset_dir(meta["settings"])
-    data = load_dataset(data_dir)
+    vae, data, _ = vae_and_collection(a.vae_dir)
     z, _ = encode_dataset(vae, data["pixels"])
     z = z.double()
     groups = scene_ids(data["goal_pos"])

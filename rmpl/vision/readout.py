@@ -263,36 +263,49 @@ def error_split(err: torch.Tensor, groups: torch.Tensor) -> dict[str, list[float
     return {"total": rms(err), "scene_bias": rms(bias), "within_scene": rms(err - bias)}
 
 
+def _exit_usage(msg: str):
+    import sys
+
+    print(f"error: {msg}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def vae_and_collection(vae_dir: Path) -> tuple:
+    """(vae, collection dict, its folder) of a VAE folder: the command-line studies' input; a
+    missing or unreadable VAE exits with one line and code 2."""
+    from rmpl.vision.cache import dataset_dir
+    from rmpl.vision.dataset import load_dataset
+    from rmpl.vision.vae import load_vae
+
+    try:
+        vae, meta = load_vae(Path(vae_dir) / "vae.pt")
+    except (OSError, ValueError) as e:
+        _exit_usage(f"{vae_dir}: {e}")
+    data_dir = Path(vae_dir) / "dataset"
+    if not data_dir.exists():
+        data_dir = dataset_dir(meta["settings"])
+    return vae, load_dataset(data_dir), data_dir
+
+
 def main(argv: list[str] | None = None) -> None:
     """Print how the readout's error on a VAE's collection splits into a per-scene bias and a
     within-scene part: ``python -m rmpl.vision.readout VAE_DIR [--images N]`` (in-sample: the
     images the readout was fitted on)."""
     import argparse
 
-    from rmpl.vision.dataset import load_dataset
     from rmpl.vision.probe import encode_dataset
     from rmpl.vision.train_vae import scene_ids
-    from rmpl.vision.vae import load_vae
 
     ap = argparse.ArgumentParser(description=main.__doc__.split("\n")[0])
     ap.add_argument("vae_dir", type=Path)
     ap.add_argument("--images", type=int, default=8000, help="the collection's first N images")
     ap.add_argument("--readout", default="readout_n1_s1.pt", help="file in VAE_DIR")
     a = ap.parse_args(argv)
+    vae, data, data_dir = vae_and_collection(a.vae_dir)
     try:
-        vae, meta = load_vae(a.vae_dir / "vae.pt")
         ro = LatentReadout.load(a.vae_dir / a.readout)
-    except (OSError, ValueError) as e:
-        import sys
-
-        print(f"error: {a.vae_dir}: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
-    data_dir = a.vae_dir / "dataset"
-    if not data_dir.exists():
-        from rmpl.vision.cache import dataset_dir
-
-        data_dir = dataset_dir(meta["settings"])
-    data = load_dataset(data_dir)
+    except ValueError as e:
+        _exit_usage(f"{a.vae_dir}: {e}")
     n = min(a.images, len(data["goal_pos"]))
     z, _ = encode_dataset(vae, data["pixels"][:n])
     goal, obst = ro(z)
@@ -312,6 +325,7 @@ def main(argv: list[str] | None = None) -> None:
 
 __all__ = [
     "LatentReadout", "LatentReadoutTransform", "error_split", "fit_readout", "resolve_readout",
+    "vae_and_collection",
 ]  # fmt: skip
 
 if __name__ == "__main__":

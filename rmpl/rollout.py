@@ -16,6 +16,9 @@ Shared by the training loop's periodic evaluation and by ``rmpl.eval``. Metrics 
                        steps of ||p_hat - p|| between the position the actor read and the
                        simulator's, for the goal and (averaged over the present slots) the
                        obstacles (m); None without a readout
+    readout_goal_error_start, readout_obstacle_error_start
+                       the same at the episode's first observation (the arm in its start pose):
+                       the scene's readout error, independent of how long the episode ran
 """
 
 from __future__ import annotations
@@ -60,6 +63,7 @@ class EpisodeStats:
     def start(self, td: TensorDictBase) -> None:
         self.ee.append(td["ee_pos"].cpu().numpy().astype(np.float64))
         self._geometry(td)
+        self.ro_start = readout_errors(td) if "goal_hat" in td.keys() else (None, None)
 
     def _geometry(self, td):
         q = td["q"].cpu().numpy().astype(np.float64)
@@ -118,6 +122,8 @@ class EpisodeStats:
             "obstacle_offset": _obstacle_offset(task),
             "readout_goal_error": float(np.mean(self.ro_goal)) if self.ro_goal else None,
             "readout_obstacle_error": float(np.mean(self.ro_obst)) if self.ro_obst else None,
+            "readout_goal_error_start": self.ro_start[0],
+            "readout_obstacle_error_start": self.ro_start[1],
         }
 
 
@@ -220,7 +226,7 @@ def _readout_summary(trials: list[dict]) -> dict:
     """Mean readout errors over all trials and split by success vs not (m): do the failures
     come with the larger errors? Empty without a readout policy."""
     out = {}
-    for key in ("readout_goal_error", "readout_obstacle_error"):
+    for key in ("readout_goal_error", "readout_obstacle_error", "readout_obstacle_error_start"):
         errs = [(t[key], t["outcome"] == "success") for t in trials if t.get(key) is not None]
         if not errs:
             continue

@@ -176,6 +176,8 @@ def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
         assert r["readout_goal_error"] == pytest.approx(float(off[0].norm()), rel=1e-4)
         if r["num_obstacles"]:
             assert r["readout_obstacle_error"] == pytest.approx(float(off[1].norm()), rel=1e-4)
+            assert r["readout_obstacle_error_start"] == pytest.approx(r["readout_obstacle_error"])
+        assert r["readout_goal_error_start"] == pytest.approx(float(off[0].norm()), rel=1e-4)
         trials.append(r)
     summary = summarize(trials)
     assert summary["mean_readout_goal_error"] == pytest.approx(

@@ -12,7 +12,14 @@ from rmpl.studies.readout_errors import binned, load_trials, main
 
 def _eval_json(path, errors, outcomes, collided):
     trials = [
-        {"outcome": o, "collided": c, "readout_obstacle_error": e, "readout_goal_error": 2 * e}
+        {
+            "outcome": o,
+            "collided": c,
+            "readout_obstacle_error": e,
+            "readout_goal_error": 2 * e,
+            "readout_obstacle_error_start": e / 2,
+            "readout_goal_error_start": e,
+        }  # fmt: skip
         for e, o, c in zip(errors, outcomes, collided)
     ]
     path.write_text(json.dumps({"trials": len(trials), "per_trial": trials}))
@@ -38,6 +45,9 @@ def test_bins_partition_the_trials_and_count_outcomes(tmp_path):
         np.sqrt(rows[2]["success"] * (1 - rows[2]["success"]) / rows[2]["n"])
     )
     assert rows[0]["lo"] == pytest.approx(err.min()) and rows[2]["hi"] == pytest.approx(err.max())
+    start = binned(trials, "readout_obstacle_error_start", 3)  # the same ranks, half the values
+    assert [r["n"] for r in start] == [r["n"] for r in rows]
+    assert start[2]["hi"] == pytest.approx(rows[2]["hi"] / 2)
     main([str(a), str(b), "--out", str(tmp_path / "fig.png")])
     assert (tmp_path / "fig.png").stat().st_size > 0 and (tmp_path / "fig.svg").exists()
 

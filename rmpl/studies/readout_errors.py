@@ -9,6 +9,10 @@ of each error; per bin the table gives the trials, the success rate and the coll
 with the binomial standard error ``sqrt(p (1 - p) / n)``. If the failures came from the
 readout's error, the success rate would fall from the first bin to the last.
 
+Where the records carry them (``rmpl.eval`` since session 11), the same for the errors at the
+episode's first observation (``*_start``): the per-episode mean is confounded by the episode's
+length (a collision ends it early, before the arm nears the obstacle), the first one is not.
+
 Also prints the mean error over successes and over the other trials, per file and pooled.
 """
 
@@ -23,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 KEYS = ("readout_obstacle_error", "readout_goal_error")
+START = ("readout_obstacle_error_start", "readout_goal_error_start")  # at the first observation
 
 
 def load_trials(paths: list[Path]) -> list[dict]:
@@ -63,8 +68,11 @@ def plot(tables: dict[str, list[dict]], out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(tables), figsize=(5.2 * len(tables), 3.6), squeeze=False)
-    for ax, (key, rows) in zip(axes[0], tables.items()):
+    rows_n = (len(tables) + 1) // 2
+    fig, axes = plt.subplots(rows_n, 2, figsize=(10.4, 3.6 * rows_n), squeeze=False)
+    for ax in axes.flat[len(tables) :]:
+        ax.axis("off")
+    for ax, (key, rows) in zip(axes.flat, tables.items()):
         x = np.arange(len(rows))
         for name, off, color in (("success", -0.2, "tab:green"), ("collision", 0.2, "tab:red")):
             ax.bar(x + off, [100 * r[name] for r in rows], 0.4,
@@ -102,9 +110,10 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{len(trials)} trials from {len(a.evals)} file(s)")
     for f in sorted({t["file"] for t in trials}) + ["pooled"]:
         ts = trials if f == "pooled" else [t for t in trials if t["file"] == f]
-        for key in KEYS:
+        for key in KEYS + tuple(k for k in START if all(t.get(k) is not None for t in ts)):
             print(f"  {f}: {key}: success {_mean(ts, key, True)}, other {_mean(ts, key, False)}")
-    tables = {key: binned(trials, key, a.bins) for key in KEYS}
+    keys = KEYS + tuple(k for k in START if all(t.get(k) is not None for t in trials))
+    tables = {key: binned(trials, key, a.bins) for key in keys}
     for key, rows in tables.items():
         print(f"\n{key} (pooled)   n   success     collision")
         for r in rows:

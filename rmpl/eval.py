@@ -307,8 +307,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if noise < 0:
         raise UsageError(f"eval.obstacle_noise={noise} must be >= 0 (metres)")
     readout_src = str(cfg.eval.get("readout", "latent"))  # a diagnostic (rmpl.vision.readout)
-    if readout_src not in ("latent", "truth"):
-        raise UsageError(f"eval.readout={readout_src!r}; allowed: latent, truth")
+    if readout_src not in ("latent", "truth", "first"):
+        raise UsageError(f"eval.readout={readout_src!r}; allowed: latent, truth, first")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -319,10 +319,10 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         sources = [(None, None, OmegaConf.to_container(cfg, resolve=True), None, None)]
     cells = sorted({grid_cell(p) for p, *_ in sources if p is not None})
     multi_cell = len(cells) > 1
-    if readout_src == "truth" and not any(s[4] is not None for s in sources):
+    if readout_src != "latent" and not any(s[4] is not None for s in sources):
         raise UsageError(
-            "eval.readout=truth needs a policy trained with obs.readout=true (none of the "
-            "checkpoints to evaluate was)"
+            f"eval.readout={readout_src} needs a policy trained with obs.readout=true (none of "
+            "the checkpoints to evaluate was)"
         )
     for path, state, tcfg, vae, readout in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
@@ -355,6 +355,12 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 readout_truth=readout_src == "truth",
                 seed=seed,
             )
+            if readout_src == "first":  # hold the positions read at the first observation
+                from rmpl.vision.readout import LatentReadoutTransform
+
+                for t in env.transform:
+                    if isinstance(t, LatentReadoutTransform):
+                        t.hold = True
             if cfg.policy == "learned":
                 policy = build_actor(state, env, tcfg)
             elif cfg.policy == "heuristic":

@@ -123,6 +123,19 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     )  # slot 0: [active, x, y, z, ...]
     assert torch.allclose(td["obstacles_hat_rel"], td["obstacles"][..., 1:4] - td["ee_pos"])
     assert isinstance(env.transform[-2], LatentReadoutTransform)
+    # eval.readout=first: the positions read at the reset, held; the offsets follow the hand
+    env.transform[-2].hold = True
+    td = env.rollout(4)
+    g0, o0 = ro(td["z"][0])
+    assert torch.allclose(td["goal_hat"], g0.expand_as(td["goal_hat"]))
+    assert torch.allclose(td["obstacles_hat"], o0.expand_as(td["obstacles_hat"]))
+    assert torch.allclose(td["goal_hat_rel"], g0 - td["ee_pos"])
+    assert not torch.allclose(td["z"][0], td["z"][-1])  # z moved on; the held readout did not
+    td2 = env.rollout(2)  # a new episode reads anew
+    assert torch.allclose(td2["goal_hat"][0], ro(td2["z"][0])[0])
+    env.transform[-2].hold = False
+    with pytest.raises(ValueError, match="truth=True reads no z"):
+        LatentReadoutTransform(ro, truth=True, hold=True)
     with pytest.raises(ValueError, match="needs truth=True"):
         LatentReadoutTransform(ro, truth=False, noise=0.02)
     # obs.actor_latent=false: the readout's keys in place of z

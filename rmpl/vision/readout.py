@@ -198,15 +198,28 @@ class LatentReadoutTransform(Transform):
     ``noise`` (m, truth only): each position (the goal and every present obstacle) is moved by
     an offset drawn once per episode, ``e ~ N(0, noise^2 I_3)`` -- the readout's error is
     mostly such a per-scene bias (the same scene reads the same), so a policy trained on truth
-    plus this offset has seen errors of the size it meets when deployed on the readout."""
+    plus this offset has seen errors of the size it meets when deployed on the readout.
+
+    ``hold`` (readout only; ``eval.readout=first``, for static scenes): the positions are read
+    once, from z at the episode's first observation (the arm in its start pose), and held for
+    the episode; the offsets from the hand still follow x. The readout's error grows once the
+    arm moves (docs/learning.md, Session 11); a static obstacle does not."""
 
     OUT = ("goal_hat", "obstacles_hat", "goal_hat_rel", "obstacles_hat_rel")
 
     def __init__(
-        self, readout: LatentReadout, truth: bool = False, noise: float = 0.0, seed: int = 0
+        self,
+        readout: LatentReadout,
+        truth: bool = False,
+        noise: float = 0.0,
+        seed: int = 0,
+        hold: bool = False,
     ):
         if noise < 0 or (noise > 0 and not truth):
             raise ValueError(f"readout noise {noise} needs truth=True and must be >= 0")
+        if hold and truth:
+            raise ValueError("readout hold reads z once per episode; truth=True reads no z")
+        self.hold, self.held = bool(hold), None
         ins = ["z", "ee_pos"] + (["goal_pos", "obstacles"] if truth else [])
         super().__init__(in_keys=ins, out_keys=list(self.OUT))
         self.readout = readout.float()  # cast once, not at every step
@@ -226,6 +239,8 @@ class LatentReadoutTransform(Transform):
             present = ob[..., :n, :1]
             goal = goal + self.offset[0].to(goal)
             obst = ((ob[..., :n, 1:4] + self.offset[1:].to(goal)) * present).flatten(-2)
+        elif self.held is not None:
+            goal, obst = self.held
         else:
             goal, obst = self.readout(td.get("z"))
         td.set("goal_hat", goal)
@@ -238,6 +253,11 @@ class LatentReadoutTransform(Transform):
     def _reset(self, td, td_reset):
         if self.noise:
             self.offset = torch.randn(self.offset.shape, generator=self.gen) * self.noise
+        if self.hold:
+            self.held = None
+            td_reset = self._call(td_reset)
+            self.held = (td_reset["goal_hat"].clone(), td_reset["obstacles_hat"].clone())
+            return td_reset
         return self._call(td_reset)
 
     def transform_observation_spec(self, spec: Composite) -> Composite:

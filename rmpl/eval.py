@@ -358,9 +358,9 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             if readout_src == "first":  # hold the positions read at the first observation
                 from rmpl.vision.readout import LatentReadoutTransform
 
-                for t in env.transform:
-                    if isinstance(t, LatentReadoutTransform):
-                        t.hold = True
+                for tr in env.transform:
+                    if isinstance(tr, LatentReadoutTransform):
+                        tr.hold = True
             if cfg.policy == "learned":
                 policy = build_actor(state, env, tcfg)
             elif cfg.policy == "heuristic":

@@ -243,6 +243,10 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
                                  experiment="rpl_single"), tmp_path / "truth")  # fmt: skip
     assert truth["readout"] == "truth" and truth["trials"] == 1
     assert len(list(run.glob("eval_rpl_single,*eval.readout=truth*.json"))) == 1  # its own copy
+    first = run_eval(compose_cfg("eval.trials=2", f"run={run}", "eval.readout=first", *common,
+                                 experiment="rpl_single"), tmp_path / "first")  # fmt: skip
+    assert first["readout"] == "first" and first["trials"] == 2
+    assert all(t["readout_obstacle_error"] is not None for t in first["per_trial"])
     # obs.readout_train=truth: the actor's env reads the simulator's positions (plus the
     # per-episode offset), the evaluation env the readout's
     from rmpl.train import Trainer

@@ -153,8 +153,10 @@ def save_checkpoint(run_dir: Path, state: dict, replay, name: str = "checkpoint.
     tmp = run_dir / (name + ".tmp")
     torch.save(state, tmp)
     os.replace(tmp, run_dir / name)
+    if replay is None:
+        return  # best.pt carries no replay: the last checkpoint's replay folder stays
     for old in run_dir.glob("replay_*"):
-        if old.name != state.get("replay_dir"):
+        if old.name != state["replay_dir"]:
             shutil.rmtree(old, ignore_errors=True)
 
 
@@ -401,7 +403,13 @@ class Trainer:
         self.updater.load_state_dict(s["updater"])
         self.explore.load_state_dict(s["explore"])
         if s.get("replay_dir"):
-            self.replay.loads(self.run_dir / s["replay_dir"])
+            rdir = self.run_dir / s["replay_dir"]
+            if not (rdir / "storage").is_dir():
+                raise UsageError(
+                    f"checkpoint {self.run_dir / 'checkpoint.pt'} needs its replay folder {rdir}, "
+                    "which is missing; move the run dir aside to start over"
+                )
+            self.replay.loads(rdir)
         set_rng_state(self.env, s["rng"])
 
     # ------------------------------------------------------------------ pieces of the loop

@@ -2,10 +2,12 @@
 
 import json
 import os
+import shutil
 from pathlib import Path
 
 import pytest
 import torch
+from tensordict import TensorDict
 from smoke import compose_cfg, tiny_run
 
 from rmpl.config import UsageError
@@ -166,6 +168,38 @@ def test_updater_settings_come_from_the_config(tmp_path):
     tr = Trainer(_cfg("algo.matmul_precision=bf16"), tmp_path)
     assert tr.updater.matmul_precision == "bf16" and tr.updater.flush_denormal
     assert Trainer(_cfg(), tmp_path / "b").updater.matmul_precision == "ieee"
+
+
+def test_saving_best_keeps_the_last_checkpoints_replay(tmp_path):
+    """best.pt is written without a replay; it must not delete the replay folder that
+    checkpoint.pt points at (a kill before the next checkpoint would leave no resumable run)."""
+    from rmpl.memory import make_replay
+    from rmpl.train import save_checkpoint
+
+    replay = make_replay(capacity=100, prioritized=True, alpha=0.6, beta=0.4, batch_size=4)
+    replay.extend(TensorDict({"x": torch.arange(10.0)}, batch_size=[10]))
+    save_checkpoint(tmp_path, {"episode": 3}, replay)
+    save_checkpoint(tmp_path, {"episode": 4}, None, name="best.pt")
+    rdir = tmp_path / load_checkpoint(tmp_path / "checkpoint.pt")["replay_dir"]
+    assert rdir.is_dir()
+    back = make_replay(capacity=100, prioritized=True, alpha=0.6, beta=0.4, batch_size=4)
+    back.loads(rdir)
+    assert torch.equal(back[:]["x"], torch.arange(10.0))
+    save_checkpoint(tmp_path, {"episode": 5}, replay)  # the next checkpoint replaces it
+    assert [d.name for d in tmp_path.glob("replay_*")] == ["replay_0000005"]
+
+
+def test_a_checkpoint_without_its_replay_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("RMPL_KILL_AFTER_CHECKPOINT_EPISODE", "2")
+    with pytest.raises(SystemExit, match="killed"):
+        train(_cfg(), tmp_path)
+    monkeypatch.delenv("RMPL_KILL_AFTER_CHECKPOINT_EPISODE")
+    before = (tmp_path / "checkpoint.pt").read_bytes()
+    for d in tmp_path.glob("replay_*"):
+        shutil.rmtree(d)
+    with pytest.raises(UsageError, match="replay folder .* is missing"):
+        train(_cfg(), tmp_path)
+    assert (tmp_path / "checkpoint.pt").read_bytes() == before
 
 
 def test_corrupt_checkpoint_is_refused_and_kept(tmp_path):

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 import torch
-from tensordict import TensorDict
 from smoke import compose_cfg, tiny_run
+from tensordict import TensorDict
 
 from rmpl.config import UsageError
 from rmpl.parallel import update_rounds

@@ -224,7 +224,7 @@ def observation_transforms(
         raise UsageError(f"obs.critic={critic!r}; allowed: {', '.join(CRITIC_CHOICES)}")
     if obstacle_noise and (kind != "state" or obstacle_padding != "zeros"):
         raise UsageError(
-            f"eval.obstacle_noise={obstacle_noise} needs obs.kind=state with "
+            f"obstacle noise {obstacle_noise} m (obs. or eval.obstacle_noise) needs obs.kind=state with "
             "obs.obstacle_padding=zeros (it perturbs the privileged obstacle positions)"
         )
     if readout is not None and kind != "vision":

@@ -89,6 +89,21 @@ def check_train_config(cfg: DictConfig) -> None:
         )
     check_collector_config(cfg)
     readout_training_source(cfg.obs)
+    training_obstacle_noise(cfg.obs)
+
+
+def training_obstacle_noise(obs: DictConfig) -> float:
+    """``obs.obstacle_noise`` (m, state only), checked: while it trains, the actor reads each
+    obstacle's position moved by a per-episode offset ``e ~ N(0, s^2 I_3)``
+    (:class:`rmpl.obs.ObstacleNoise`; the state analogue of ``obs.readout_noise``). The critic
+    (``obs.critic=privileged``), the env and the periodic evaluations keep the exact positions;
+    ``eval.obstacle_noise`` sets the evaluation's own."""
+    noise = obs.get("obstacle_noise", 0.0)
+    if not isinstance(noise, float | int) or isinstance(noise, bool) or noise < 0:
+        raise UsageError(f"obs.obstacle_noise={noise!r} must be a non-negative number (metres)")
+    if noise and obs.kind != "state":
+        raise UsageError(f"obs.obstacle_noise={noise} needs obs=state (images: obs.readout_noise)")
+    return float(noise)
 
 
 def readout_training_source(obs: DictConfig) -> tuple[str, float]:
@@ -243,15 +258,17 @@ def rng_state(env) -> dict:
         "numpy": np.random.get_state(),
         "python": random.getstate(),
         "env": base_env_of(env).composer_env.random_state.get_state(),
-        # per-episode offsets of obs.readout_noise (their own generator)
+        # per-episode offsets of obs.readout_noise and obs.obstacle_noise (their own generators)
         "noise": [(t.gen.get_state(), t.offset.clone()) for t in _noise_transforms(env)],
     }
 
 
 def _noise_transforms(env) -> list:
+    from rmpl.obs import ObstacleNoise
     from rmpl.vision.readout import LatentReadoutTransform
 
-    return [t for t in getattr(env, "transform", []) if isinstance(t, LatentReadoutTransform)]
+    kinds = (LatentReadoutTransform, ObstacleNoise)
+    return [t for t in getattr(env, "transform", []) if isinstance(t, kinds)]
 
 
 def set_rng_state(env, s: dict) -> None:
@@ -318,10 +335,12 @@ class Trainer:
             # per-episode offset of readout_noise m) and is evaluated on the readout's
             readout_truth=readout_train == "truth",
             readout_noise=readout_noise,
+            obstacle_noise=training_obstacle_noise(cfg.obs),
         )
         kw = dict(self.stack_kw, device=cfg.device)
         self.env = make_stack(self.task, seed=cfg.seed, **kw)
-        eval_kw = dict(kw, readout_truth=False, readout_noise=0.0)  # deployed as it will be
+        # deployed as it will be: the readout of z, exact state positions
+        eval_kw = dict(kw, readout_truth=False, readout_noise=0.0, obstacle_noise=0.0)
         self.eval_env = make_stack(self.task, seed=cfg.eval.seed, **eval_kw)
         obs_spec = self.env.observation_spec["observation"]
         act_spec = self.env.action_spec

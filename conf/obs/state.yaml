@@ -11,4 +11,5 @@ obstacle_features: full  # full | position: the actor's obstacle slots without s
 readout: false         # vision only (conf/obs/vision.yaml)
 readout_train: latent
 readout_noise: 0.0
+obstacle_noise: 0.0    # state only: train the actor on obstacle positions off by N(0, s^2) per episode (m)
 actor_latent: true     # vision only

@@ -7,6 +7,7 @@ readout: false         # true: add the goal and obstacle positions a linear read
 readout_train: latent  # latent: the actor trains on the readout, as deployed | truth: on the
                        # simulator's positions (evaluation still reads the readout; not the paper)
 readout_noise: 0.0     # truth only: a per-episode offset, m per axis, on each trained position
+obstacle_noise: 0.0    # state only: train the actor on obstacle positions off by N(0, s^2) per episode (m)
 actor_latent: true     # false (needs readout): the actor reads the readout's positions, not z
 critic: same           # same: the critic reads the actor's observation (the paper) | privileged:
                        # an asymmetric critic reading the privileged state (rmpl/obs.py; not the paper)

@@ -226,7 +226,8 @@ def _readout_summary(trials: list[dict]) -> dict:
     """Mean readout errors over all trials and split by success vs not (m): do the failures
     come with the larger errors? Empty without a readout policy."""
     out = {}
-    for key in ("readout_goal_error", "readout_obstacle_error", "readout_obstacle_error_start"):
+    keys = ("readout_goal_error", "readout_obstacle_error")
+    for key in (*keys, *(f"{k}_start" for k in keys)):
         errs = [(t[key], t["outcome"] == "success") for t in trials if t.get(key) is not None]
         if not errs:
             continue

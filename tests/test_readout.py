@@ -193,9 +193,8 @@ def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
         assert r["readout_goal_error_start"] == pytest.approx(float(off[0].norm()), rel=1e-4)
         trials.append(r)
     summary = summarize(trials)
-    assert summary["mean_readout_goal_error"] == pytest.approx(
-        np.mean([t["readout_goal_error"] for t in trials])
-    )
+    for key in ("readout_goal_error", "readout_goal_error_start", "readout_obstacle_error_start"):
+        assert summary[f"mean_{key}"] == pytest.approx(np.mean([t[key] for t in trials]))
     # a checkpoint's RNG states carry the offsets' generator: a resumed run draws the same ones
     from rmpl.train import rng_state, set_rng_state
 

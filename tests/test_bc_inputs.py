@@ -23,6 +23,17 @@ def test_column_slices_follow_catTensors_order():
     assert actor_latent_columns({"obs": {"kind": "state"}}) is None
 
 
+def test_episodes_end_at_the_last_n_step_transition():
+    from rmpl.studies.bc_inputs import episode_index
+
+    # two episodes of 4 and 2 steps with 3-step returns: the last 3 (all 2) reach the end
+    done = torch.tensor([0, 1, 1, 1, 1, 1], dtype=torch.bool)
+    steps = torch.tensor([3, 3, 2, 1, 2, 1])
+    assert episode_index(done, steps).tolist() == [0, 0, 0, 0, 1, 1]
+    one_step = torch.tensor([0, 0, 1, 0, 1], dtype=torch.bool)
+    assert episode_index(one_step, torch.ones(5, dtype=torch.long)).tolist() == [0, 0, 0, 1, 1]
+
+
 def test_a_state_runs_exact_inputs_are_its_actors_positions(tmp_path, capsys):
     """On a positions-only state run (no noise) the actor's observation holds the exact goal
     and obstacle positions: the study's "exact" columns, read from the critic's state, must be

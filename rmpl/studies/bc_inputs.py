@@ -80,11 +80,13 @@ def load_replay(run: Path) -> dict[str, torch.Tensor]:
 
     def read(rel: str) -> torch.Tensor:
         meta = json.loads((root / Path(rel).parent / "meta.json").read_text())[Path(rel).name]
-        dtype = {"torch.float32": np.float32, "torch.bool": np.bool_}[meta["dtype"]]
+        dtype = {"torch.float32": np.float32, "torch.bool": np.bool_, "torch.int64": np.int64}[
+            meta["dtype"]
+        ]
         arr = np.memmap(root / f"{rel}.memmap", dtype=dtype, mode="r", shape=tuple(meta["shape"]))
         return torch.from_numpy(np.array(arr[:n]))
 
-    out = {k: read(k) for k in ("observation", "demo_action", "next/done")}
+    out = {k: read(k) for k in ("observation", "demo_action", "next/done", "steps_to_next_obs")}
     if not (root / "critic_observation.memmap").is_file():
         raise ValueError(
             f"{run}: no critic_observation in the replay (needs obs.critic=privileged)"
@@ -131,11 +133,18 @@ def fit_bc(x, y, train, updates: int, seed: int = 0) -> tuple[float, float]:
         return float((net(xtr) - ytr).square().mean()), float((net(xte) - yte).square().mean())
 
 
+def episode_index(done: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
+    """Episode number of each stored transition. With n-step returns the last n transitions of
+    an episode all reach its end (``done``); only the last one is a single step from its next
+    observation, so an episode ends where ``done`` and ``steps_to_next_obs == 1``."""
+    end = done & (steps == 1)
+    return torch.cat([torch.zeros(1, dtype=torch.long), end[:-1].long().cumsum(0)])
+
+
 def study(run: Path, updates: int) -> dict:
     cfg = yaml.safe_load((run / "config.yaml").read_text())
     data = load_replay(run)
-    done = data["next/done"].reshape(-1)
-    episode = torch.cat([torch.zeros(1, dtype=torch.long), done[:-1].long().cumsum(0)])
+    episode = episode_index(data["next/done"].reshape(-1), data["steps_to_next_obs"].reshape(-1))
     n_ep = int(episode.max()) + 1
     train = episode < int(0.8 * n_ep)
     y = data["demo_action"]

@@ -66,3 +66,11 @@ def test_a_run_without_its_replay_is_one_line_exit_2(tmp_path, capsys):
             main(args)
         err = capsys.readouterr().err
         assert e.value.code == 2 and err.count("\n") == 1 and err.startswith("error: ")
+
+
+def test_a_replay_without_teacher_labels_is_a_clear_error(tmp_path):
+    cfg = compose_cfg(*tiny_run(160), "obs.obstacle_features=position", "obs.critic=privileged",
+                      experiment="rpl_single_paper_state")  # fmt: skip
+    train(cfg, tmp_path)
+    with pytest.raises(ValueError, match="carries a teacher label"):
+        study(tmp_path, updates=10)

@@ -21,8 +21,9 @@ which the fit never saw), with ``R^2 = 1 - MSE / Var(a*)`` on the held-out ones:
 A larger held-out error from one input than from another, on the same transitions and labels,
 means that input makes the labels harder to learn from a few hundred episodes: scene-identifying
 inputs (the latent; a per-episode offset on the positions) invite the network to fit each
-training scene rather than the avoidance. It needs a run trained with ``obs.critic=privileged``
-(the exact state) and online labels, and with its replay on disk (a finished run keeps it).
+training scene rather than the avoidance. It fits only the transitions that carry a label
+(``is_demo``), and needs a run trained with ``obs.critic=privileged`` (the exact state) whose
+replay is on disk (a finished run keeps it).
 """
 
 from __future__ import annotations
@@ -86,7 +87,12 @@ def load_replay(run: Path) -> dict[str, torch.Tensor]:
         arr = np.memmap(root / f"{rel}.memmap", dtype=dtype, mode="r", shape=tuple(meta["shape"]))
         return torch.from_numpy(np.array(arr[:n]))
 
-    out = {k: read(k) for k in ("observation", "demo_action", "next/done", "steps_to_next_obs")}
+    if not (root / "demo_action.memmap").is_file():
+        raise ValueError(
+            f"{run}: no transition in the replay carries a teacher label (demo_action)"
+        )
+    keys = ("observation", "demo_action", "is_demo", "next/done", "steps_to_next_obs")
+    out = {k: read(k) for k in keys}
     if not (root / "critic_observation.memmap").is_file():
         raise ValueError(
             f"{run}: no critic_observation in the replay (needs obs.critic=privileged)"
@@ -147,11 +153,14 @@ def study(run: Path, updates: int) -> dict:
     episode = episode_index(data["next/done"].reshape(-1), data["steps_to_next_obs"].reshape(-1))
     n_ep = int(episode.max()) + 1
     train = episode < int(0.8 * n_ep)
-    y = data["demo_action"]
+    labelled = data["is_demo"].reshape(-1)  # transitions that carry the teacher's label
+    if not bool(labelled.any()):
+        raise ValueError(f"{run}: no transition in the replay carries a teacher label (is_demo)")
+    y, train = data["demo_action"][labelled], train[labelled]
     var = float(y[~train].var(0).mean())
     rows = {}
     for name, x in input_sets(data, actor_latent_columns(cfg)).items():
-        tr, te = fit_bc(x, y, train, updates)
+        tr, te = fit_bc(x[labelled], y, train, updates)
         rows[name] = {"dims": x.shape[1], "train_mse": tr, "held_mse": te, "held_r2": 1 - te / var}
     return {
         "run": str(run),

@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+import yaml
 from smoke import compose_cfg, tiny_run
 
 from rmpl.studies.bc_inputs import actor_latent_columns, column_slices, main, study
@@ -48,7 +49,7 @@ def test_a_state_runs_exact_inputs_are_its_actors_positions(tmp_path, capsys):
         assert 0 < r["train_mse"] and 0 < r["held_mse"] and r["held_r2"] <= 1
     from rmpl.studies.bc_inputs import input_sets, load_replay
 
-    data = load_replay(tmp_path)
+    data = load_replay(tmp_path, yaml.safe_load((tmp_path / "config.yaml").read_text()))
     exact = input_sets(data, None)["exact, no z"]
     obs = data["observation"]  # ee_pos, ee_vel, goal_pos, goal_rel, slots (active, p, ...), ...
     assert torch.equal(exact[:, :12], obs[:, :12])

@@ -33,7 +33,6 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import torch
 import yaml
 
@@ -71,34 +70,28 @@ def actor_latent_columns(cfg: dict) -> slice | None:
     return column_slices(dims)["z"]
 
 
-def load_replay(run: Path) -> dict[str, torch.Tensor]:
-    """The filled part of the newest ``replay_*`` folder of ``run`` (memory-mapped storage)."""
+def load_replay(run: Path, cfg: dict) -> dict[str, torch.Tensor]:
+    """The filled part of the newest ``replay_*`` folder of ``run``, through the buffer the run
+    wrote it with (:func:`rmpl.memory.make_replay`, ``loads``)."""
+    from rmpl.memory import make_replay
+
     folders = sorted(run.glob("replay_*"))
     if not folders:
         raise ValueError(f"{run}: no replay_* folder (a finished rmpl.train run keeps its replay)")
-    root = folders[-1] / "storage"
-    n = int(json.loads((root / "storage_metadata.json").read_text())["len"])
-
-    def read(rel: str) -> torch.Tensor:
-        meta = json.loads((root / Path(rel).parent / "meta.json").read_text())[Path(rel).name]
-        dtype = {"torch.float32": np.float32, "torch.bool": np.bool_, "torch.int64": np.int64}[
-            meta["dtype"]
-        ]
-        arr = np.memmap(root / f"{rel}.memmap", dtype=dtype, mode="r", shape=tuple(meta["shape"]))
-        return torch.from_numpy(np.array(arr[:n]))
-
-    if not (root / "demo_action.memmap").is_file():
+    algo = cfg["algo"]
+    replay = make_replay(capacity=int(algo["replay_size"]), prioritized=bool(algo["prioritized"]))
+    replay.loads(folders[-1])
+    data = replay[:]
+    if "demo_action" not in data.keys():
         raise ValueError(
             f"{run}: no transition in the replay carries a teacher label (demo_action)"
         )
-    keys = ("observation", "demo_action", "is_demo", "next/done", "steps_to_next_obs")
-    out = {k: read(k) for k in keys}
-    if not (root / "critic_observation.memmap").is_file():
+    if "critic_observation" not in data.keys():
         raise ValueError(
             f"{run}: no critic_observation in the replay (needs obs.critic=privileged)"
         )
-    out["critic_observation"] = read("critic_observation")
-    return out
+    keys = ("observation", "critic_observation", "demo_action", "is_demo", "steps_to_next_obs")
+    return {**{k: data[k] for k in keys}, "next/done": data["next", "done"]}
 
 
 def input_sets(data: dict, z_cols: slice | None) -> dict[str, torch.Tensor]:
@@ -149,7 +142,7 @@ def episode_index(done: torch.Tensor, steps: torch.Tensor) -> torch.Tensor:
 
 def study(run: Path, updates: int) -> dict:
     cfg = yaml.safe_load((run / "config.yaml").read_text())
-    data = load_replay(run)
+    data = load_replay(run, cfg)
     episode = episode_index(data["next/done"].reshape(-1), data["steps_to_next_obs"].reshape(-1))
     n_ep = int(episode.max()) + 1
     train = episode < int(0.8 * n_ep)

@@ -3,7 +3,7 @@ actor's network imitate the teacher from each input, on a run's own replay?
 
 Every transition of the recipe carries the teacher's label ``a*`` (``"demo_action"``,
 ``trainer.label_online``; :mod:`rmpl.demo`). This study refits, offline, the actor's architecture
-(2 x 100 tanh, tanh output, :class:`rmpl.agent.ActorNet`'s shape) to those labels by plain
+(:class:`rmpl.agent.ActorNet`, ``algo.actor_hidden``: 2 x 100 tanh) to those labels by plain
 behaviour cloning,
 
     min_theta  mean_i || pi_theta(s_i) - a*_i ||^2        (Adam 1e-3, batch 256)
@@ -112,13 +112,14 @@ def input_sets(data: dict, z_cols: slice | None) -> dict[str, torch.Tensor]:
     return sets
 
 
-def fit_bc(x, y, train, updates: int, seed: int = 0) -> tuple[float, float]:
-    """Train / held-out MSE of the actor-shaped MLP fitted to (x[train], y[train])."""
+def fit_bc(x, y, train, updates: int, hidden=(100, 100), seed: int = 0) -> tuple[float, float]:
+    """Train / held-out MSE of the actor's network (:class:`rmpl.agent.ActorNet`, actions in
+    [-1, 1]) fitted to (x[train], y[train])."""
+    from rmpl.agent import ActorNet
+
     torch.manual_seed(seed)
-    net = torch.nn.Sequential(
-        torch.nn.Linear(x.shape[1], 100), torch.nn.Tanh(), torch.nn.Linear(100, 100),
-        torch.nn.Tanh(), torch.nn.Linear(100, y.shape[1]), torch.nn.Tanh(),
-    )  # fmt: skip
+    ones = torch.ones(y.shape[1])
+    net = ActorNet(x.shape[1], -ones, ones, hidden)
     opt = torch.optim.Adam(net.parameters(), 1e-3)
     xtr, ytr, xte, yte = x[train], y[train], x[~train], y[~train]
     gen = torch.Generator().manual_seed(seed)
@@ -153,7 +154,7 @@ def study(run: Path, updates: int) -> dict:
     var = float(y[~train].var(0).mean())
     rows = {}
     for name, x in input_sets(data, actor_latent_columns(cfg)).items():
-        tr, te = fit_bc(x[labelled], y, train, updates)
+        tr, te = fit_bc(x[labelled], y, train, updates, cfg["algo"]["actor_hidden"])
         rows[name] = {"dims": x.shape[1], "train_mse": tr, "held_mse": te, "held_r2": 1 - te / var}
     return {
         "run": str(run),

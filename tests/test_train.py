@@ -330,3 +330,35 @@ def test_update_every_halves_the_updates_of_a_real_run(tmp_path):
             load_checkpoint(tmp_path / str(every) / "checkpoint.pt")["updater"]["num_updates"]
         )
     assert counts[0] > 0 and abs(counts[1] - counts[0] / 2) <= 1, counts
+
+
+def test_pretraining_on_a_cache_miss_leaves_the_run_as_a_cache_hit_would(tmp_path, monkeypatch):
+    """The first run of a vision experiment pretrains its VAE and fits its readout in-process;
+    that must not move the run's RNG streams, or the first run of a command would differ from
+    every rerun of it, which finds the cache (session 14: it did)."""
+    import random
+
+    import numpy as np
+
+    monkeypatch.chdir(tmp_path)  # the VAE cache (outputs/vae) starts empty here
+    cfg = compose_cfg(
+        "debug=smoke", "vision.num_threads=1",
+        "trainer.progress=false", "trainer.record_eval=false",
+        experiment="rpl_single_readout",
+    )  # fmt: skip
+    seen = []
+    for name in ("miss", "hit"):
+        (tmp_path / name).mkdir()
+        tr = Trainer(cfg, tmp_path / name)
+        actor = {k: v.clone() for k, v in tr.actor.state_dict().items()}
+        seen.append(
+            (tr.vae_info["source"], actor, torch.rand(8), np.random.rand(8), random.random())
+        )
+    (src_a, actor_a, *draws_a), (src_b, actor_b, *draws_b) = seen
+    assert (src_a, src_b) == ("pretrained", "cache")
+    assert (tmp_path / "miss" / "vae.json").read_text().count("readout")  # the readout was fitted
+    assert actor_a.keys() == actor_b.keys() and all(
+        torch.equal(actor_a[k], actor_b[k]) for k in actor_a
+    )
+    assert torch.equal(draws_a[0], draws_b[0])
+    assert np.array_equal(draws_a[1], draws_b[1]) and draws_a[2] == draws_b[2]

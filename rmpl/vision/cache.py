@@ -14,12 +14,35 @@ from __future__ import annotations
 
 import hashlib
 import json
+import random
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 from rmpl.env import TaskConfig
 from rmpl.env.scene import Arena
 
 VAE_ROOT = Path("outputs") / "vae"
+
+
+@contextmanager
+def global_rng_kept() -> Iterator[None]:
+    """Restore torch's (CPU and CUDA), NumPy's and Python's global RNG states on exit.
+
+    For work a run does only on a cache miss (pretraining a VAE, fitting its readout): without
+    it the first run of a command would draw from RNG streams that pretraining had moved, and
+    differ from every rerun of the same command, which finds the cache."""
+    import numpy as np
+    import torch
+
+    np_state, py_state = np.random.get_state(), random.getstate()
+    with torch.random.fork_rng():
+        try:
+            yield
+        finally:
+            np.random.set_state(np_state)
+            random.setstate(py_state)
+
 
 # the settings that change the collected images (the rest only change the training)
 DATASET_KEYS = (
@@ -136,14 +159,15 @@ def resolve_vae(cfg, task: TaskConfig):
             from rmpl.pretrain import pretrain
 
             progress = bool(cfg.trainer.progress)
-            pretrain(
-                task, to_container(cfg.rmp), vision, out_dir=d, settings=settings,
-                data_dir=dataset_dir(settings), progress=progress,
-            )  # fmt: skip
+            with global_rng_kept():  # a cache miss must not change the run (docstring there)
+                pretrain(
+                    task, to_container(cfg.rmp), vision, out_dir=d, settings=settings,
+                    data_dir=dataset_dir(settings), progress=progress,
+                )  # fmt: skip
     vae, meta = load_vae(
         ckpt, expect_image_size=task.image_size, expect_latent_dim=vision["latent_dim"]
     )
     return vae, {"source": "pretrained", "path": str(ckpt), "settings": settings}
 
 
-__all__ = ["cache_dir", "dataset_dir", "resolve_vae", "vae_settings"]
+__all__ = ["cache_dir", "dataset_dir", "global_rng_kept", "resolve_vae", "vae_settings"]

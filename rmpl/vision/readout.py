@@ -142,39 +142,15 @@ def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int)
     fitted from the VAE's own collection (its folder's ``dataset/``, else ``outputs/vae/data_*``
     from the VAE's recorded settings) the first time it is asked for."""
     from rmpl.config import UsageError
-    from rmpl.vision.cache import dataset_dir
-    from rmpl.vision.dataset import load_dataset
-    from rmpl.vision.probe import encode_dataset
-    from rmpl.vision.train_vae import scene_ids
-    from rmpl.vision.vae import load_vae
+    from rmpl.vision.cache import global_rng_kept
 
     vdir = Path(vae_path).parent
     path = vdir / f"readout_n{''.join(map(str, counts))}_s{num_slots}.pt"
     with (vdir / ".readout.lock").open("w") as lock:  # parallel jobs: one fits, the others wait
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not path.exists():
-            _, meta = load_vae(vae_path)
-            settings = meta.get("settings")
-            data_dir = dataset_dir(settings) if settings else None
-            if (vdir / "dataset").exists():  # the layout of rmpl.pretrain without a shared cache
-                data_dir = vdir / "dataset"
-            if data_dir is None or not data_dir.exists():
-                raise UsageError(
-                    f"obs.readout=true fits its readout on the VAE's collection, which is not "
-                    f"here ({data_dir}); run python -m rmpl.pretrain with the run's env and "
-                    "vision settings"
-                )
-            data = load_dataset(data_dir)
-            print(f"[rmpl] fitting the latent readout of {vae_path} on {data_dir}", flush=True)
-            z, _ = encode_dataset(vae, data["pixels"])
-            try:
-                ro = fit_readout(
-                    z, data["goal_pos"], data["obstacles_pos"], data["obstacle_mask"].bool(),
-                    counts, num_slots, scene_ids(data["goal_pos"]),
-                )  # fmt: skip
-            except ValueError as e:  # too few images for a slot: a collection too small
-                raise UsageError(f"obs.readout=true: {data_dir}: {e}") from None
-            ro.save(path)
+            with global_rng_kept():  # a first fit must not change the run that asked for it
+                _fit_and_save(vae_path, vae, counts, num_slots, path)
     try:
         ro = LatentReadout.load(path)
     except ValueError as e:
@@ -183,6 +159,40 @@ def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int)
         f"{k.split('/')[1]} {v * 100:.1f} cm" for k, v in ro.metrics.items() if k.startswith("rms_m/")
     ))  # fmt: skip
     return ro, {"path": str(path), "metrics": json.loads(json.dumps(ro.metrics))}
+
+
+def _fit_and_save(vae_path: str, vae, counts: tuple[int, ...], num_slots: int, path: Path) -> None:
+    """Fit the readout of :func:`resolve_readout` on the VAE's collection and save it to ``path``."""
+    from rmpl.config import UsageError
+    from rmpl.vision.cache import dataset_dir
+    from rmpl.vision.dataset import load_dataset
+    from rmpl.vision.probe import encode_dataset
+    from rmpl.vision.train_vae import scene_ids
+    from rmpl.vision.vae import load_vae
+
+    vdir = Path(vae_path).parent
+    _, meta = load_vae(vae_path)
+    settings = meta.get("settings")
+    data_dir = dataset_dir(settings) if settings else None
+    if (vdir / "dataset").exists():  # the layout of rmpl.pretrain without a shared cache
+        data_dir = vdir / "dataset"
+    if data_dir is None or not data_dir.exists():
+        raise UsageError(
+            f"obs.readout=true fits its readout on the VAE's collection, which is not "
+            f"here ({data_dir}); run python -m rmpl.pretrain with the run's env and "
+            "vision settings"
+        )
+    data = load_dataset(data_dir)
+    print(f"[rmpl] fitting the latent readout of {vae_path} on {data_dir}", flush=True)
+    z, _ = encode_dataset(vae, data["pixels"])
+    try:
+        ro = fit_readout(
+            z, data["goal_pos"], data["obstacles_pos"], data["obstacle_mask"].bool(),
+            counts, num_slots, scene_ids(data["goal_pos"]),
+        )  # fmt: skip
+    except ValueError as e:  # too few images for a slot: a collection too small
+        raise UsageError(f"obs.readout=true: {data_dir}: {e}") from None
+    ro.save(path)
 
 
 class LatentReadoutTransform(Transform):

@@ -362,3 +362,19 @@ def test_pretraining_on_a_cache_miss_leaves_the_run_as_a_cache_hit_would(tmp_pat
     )
     assert torch.equal(draws_a[0], draws_b[0])
     assert np.array_equal(draws_a[1], draws_b[1]) and draws_a[2] == draws_b[2]
+
+
+def test_periodic_evaluations_do_not_change_the_run(tmp_path):
+    """Evaluations run on their own env and scenes: the training episodes and the actor are the
+    same with an evaluation every 50 steps as with none before the end."""
+    often = [o for o in SMALL if not o.startswith("trainer.eval_every=")] + [
+        "trainer.eval_every=50"
+    ]
+    train(compose_cfg(*often, experiment="rpl_single_paper_state"), tmp_path / "often")
+    train(_cfg(), tmp_path / "once")
+    evals = (tmp_path / "often" / "evals.jsonl").read_text().splitlines()
+    assert len(evals) >= 3  # the test has teeth only if evaluations ran mid-run
+    assert _episodes(tmp_path / "often") == _episodes(tmp_path / "once")
+    pa = load_checkpoint(tmp_path / "often" / "checkpoint.pt")["actor"]
+    pb = load_checkpoint(tmp_path / "once" / "checkpoint.pt")["actor"]
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)

@@ -192,8 +192,11 @@ def demo_budget(T) -> dict:
     }
 
 
-# settings an extended run may change (trainer.extend_from); anything else must match the source
-EXTEND_MAY_CHANGE = ("trainer.total_steps", "trainer.extend_from", "trainer.progress")
+# settings an extended run may change (trainer.extend_from); anything else must match the source.
+# The periodic evaluations do not change the training (tests/test_train.py), so their interval may.
+EXTEND_MAY_CHANGE = (
+    "trainer.total_steps", "trainer.eval_every", "trainer.extend_from", "trainer.progress",
+)  # fmt: skip
 
 
 def extend_run(src: Path, run_dir: Path, cfg: DictConfig) -> int:
@@ -221,7 +224,7 @@ def extend_run(src: Path, run_dir: Path, cfg: DictConfig) -> int:
         if key in mine and key not in EXTEND_MAY_CHANGE and mine[key] != old:
             raise UsageError(
                 f"{name}: that run has {key}={old!r}, this one {mine[key]!r}; "
-                f"only {', '.join(EXTEND_MAY_CHANGE[:1])} may differ"
+                f"only {' and '.join(EXTEND_MAY_CHANGE[:2])} may differ"
             )
     run_dir.mkdir(parents=True, exist_ok=True)
     skip = shutil.ignore_patterns("checkpoint.pt", "*.tmp", "finished", "eval_*.json", "recordings")
@@ -759,6 +762,9 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     if resume is not None:
         tr.restore(resume)
+        every = int(cfg.trainer.eval_every)
+        if resume["config"].get("trainer", {}).get("eval_every", every) != every:
+            tr.next_eval = tr.step + every  # an extension with a new interval starts it now
         _truncate_logs(run_dir, tr.episode, tr.step)
         print(f"[rmpl.train] resumed {run_dir} at step {tr.step}, episode {tr.episode}")
     else:

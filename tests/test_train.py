@@ -171,6 +171,11 @@ def test_extend_a_finished_run_past_its_end(tmp_path):
     before = (long / "episodes.jsonl").read_text()
     train(_cfg("trainer.total_steps=300", f"trainer.extend_from={short}"), long)
     assert (long / "episodes.jsonl").read_text() == before
+    # the evaluation interval may change on the way (it does not change the training)
+    often = ("trainer.total_steps=300", "trainer.eval_every=40", f"trainer.extend_from={short}")
+    train(_cfg(*often), tmp_path / "often")
+    assert _episodes(tmp_path / "often") == eps_long
+    assert len(steps(tmp_path / "often")) > len(steps(long))
 
 
 def test_replay_stores_residuals_and_priorities_change(tmp_path):

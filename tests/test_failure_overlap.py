@@ -67,3 +67,18 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys):
     r = subprocess.run([sys.executable, "-m", "rmpl.studies.failure_overlap", "--policy", "a", a,
                         "--policy", "b", b], capture_output=True, text=True)  # fmt: skip
     assert r.returncode == 2 and r.stderr.startswith("error:")
+
+
+def test_a_policy_without_failures_gives_no_lift_and_strict_json(tmp_path, capsys):
+    # E = 0 for every pair with "none": the lift is undefined, written as null (never NaN)
+    a = _eval(tmp_path / "a.json", range(6), {1, 2})
+    z = _eval(tmp_path / "z.json", range(6), set())
+    out = main(["--policy", "a", a, "--policy", "none", z, "--json", str(tmp_path / "o.json")])
+    assert out["pairs"][0]["expected"] == 0 and out["pairs"][0]["lift"] is None
+
+    def no_constants(name):
+        raise AssertionError(f"non-standard JSON constant {name}")
+
+    text = (tmp_path / "o.json").read_text()
+    assert json.loads(text, parse_constant=no_constants)["pairs"][0]["lift"] is None
+    assert capsys.readouterr().out.splitlines()[5].split()[-1] == "-"

@@ -9,7 +9,7 @@ otherwise). A failure is any outcome but ``success``.
 With ``N`` scenes and failure sets ``F_a``, ``F_b``, the table gives ``|F_a & F_b|`` beside what
 independent failures would share on average, ``E = |F_a| |F_b| / N``, and the lift ``|F_a & F_b|
 / E`` (1: no more shared than chance; ``N / max(|F_a|, |F_b|)``: one policy's failures all among
-the other's). Shared hard scenes show as lifts well above 1; failures specific to a policy
+the other's; ``null`` in the JSON, ``-`` in the table, where ``E = 0``: a policy with no failure). Shared hard scenes show as lifts well above 1; failures specific to a policy
 (its seed, its budget) as lifts near 1.
 
 Also the number of scenes failed by exactly ``k`` of the ``P`` policies, against the count
@@ -54,7 +54,7 @@ def pairwise(fails: dict[str, set[int]], n: int) -> list[dict]:
     for a, b in itertools.combinations(fails, 2):
         shared = len(fails[a] & fails[b])
         expected = len(fails[a]) * len(fails[b]) / n
-        lift = shared / expected if expected > 0 else float("nan")
+        lift = shared / expected if expected > 0 else None  # a policy without failures
         rows.append({"a": a, "b": b, "shared": shared, "expected": expected, "lift": lift})
     return rows
 
@@ -104,8 +104,9 @@ def main(argv: list[str] | None = None) -> dict:
     width = max(len(k) for k in fails)
     print(f"\n{'policy a':{width}s}  {'policy b':{width}s}  shared  independent  lift")
     for r in rows:
+        lift = "-" if r["lift"] is None else f"{r['lift']:4.1f}"
         print(f"{r['a']:{width}s}  {r['b']:{width}s}  {r['shared']:6d}  {r['expected']:11.1f}  "
-              f"{r['lift']:4.1f}")  # fmt: skip
+              f"{lift:>4s}")  # fmt: skip
     hist = count_histogram(fails, scenes)
     print("\nscenes failed by k policies:  k  observed  independent")
     for k, (o, e) in enumerate(zip(hist["observed"], hist["independent"])):
@@ -114,7 +115,7 @@ def main(argv: list[str] | None = None) -> dict:
               "pairs": rows, "by_count": hist}  # fmt: skip
     if a.json:
         a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(result, indent=2))
+        a.json.write_text(json.dumps(result, indent=2, allow_nan=False))
     return result
 
 

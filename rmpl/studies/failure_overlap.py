@@ -9,8 +9,9 @@ otherwise). A failure is any outcome but ``success``.
 With ``N`` scenes and failure sets ``F_a``, ``F_b``, the table gives ``|F_a & F_b|`` beside what
 independent failures would share on average, ``E = |F_a| |F_b| / N``, and the lift ``|F_a & F_b|
 / E`` (1: no more shared than chance; ``N / max(|F_a|, |F_b|)``: one policy's failures all among
-the other's; ``null`` in the JSON, ``-`` in the table, where ``E = 0``: a policy with no failure). Shared hard scenes show as lifts well above 1; failures specific to a policy
-(its seed, its budget) as lifts near 1.
+the other's; ``null`` in the JSON, ``-`` in the table, where ``E = 0``: a policy with no
+failure). Shared hard scenes show as lifts well above 1; failures specific to a policy (its seed,
+its budget) as lifts near 1.
 
 Also the number of scenes failed by exactly ``k`` of the ``P`` policies, against the count
 independent failures with each policy's own rate would give (a Poisson-binomial over the

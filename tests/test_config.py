@@ -119,6 +119,22 @@ def test_seen_shapes_readout_truth_is_experiment_a_recipe_on_the_seen_shapes():
     assert u.eval_of == "rpl_seen_shapes_readout_truth"
 
 
+def test_multi_readout_truth_is_experiment_a_recipe_on_three_obstacles():
+    """Experiment B with the session-10 recipe: rpl_single_readout_truth but for the obstacle
+    count and B's budget; its evaluation twin only adds the counts 1-3 and names its runs."""
+    a = _compose("experiment=rpl_single_readout_truth")
+    b = _compose("experiment=rpl_multi_readout_truth")
+    g = _compose("experiment=generalize_counts_readout_truth")
+    for group in ("vision", "obs", "rmp", "algo"):
+        assert a[group] == b[group] == g[group], group
+    assert {k for k in a.env if a.env[k] != b.env[k]} == {"num_obstacles"}
+    assert b.env == g.env and b.env.num_obstacles == 3
+    assert b.trainer == _compose("experiment=rpl_multi").trainer
+    assert {k for k in b.eval if b.eval[k] != g.eval[k]} == {"obstacle_counts"}
+    assert list(g.eval.obstacle_counts) == [1, 2, 3]
+    assert g.eval_of == "rpl_multi_readout_truth"
+
+
 def test_generalization_experiments_evaluate_their_training_runs():
     c = _compose("experiment=generalize_unseen")
     assert c.eval_of == "rpl_seen_shapes" and list(c.env.obstacle_shapes) == ["cylinder"]

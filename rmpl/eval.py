@@ -44,6 +44,8 @@ POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # env settings that change the rendered image: an image policy is evaluated with its training
 # run's values (its VAE was trained on those images), whatever the evaluation's config says
 RENDER_KEYS = ("image_size", "shadows")
+# eval.readout: what a policy trained with obs.readout=true reads (rmpl.vision.readout)
+READOUTS = ("latent", "first", "truth", "truth_repeat", "truth_ordered")
 RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")
 
 
@@ -307,8 +309,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if noise < 0:
         raise UsageError(f"eval.obstacle_noise={noise} must be >= 0 (metres)")
     readout_src = str(cfg.eval.get("readout", "latent"))  # a diagnostic (rmpl.vision.readout)
-    if readout_src not in ("latent", "truth", "first"):
-        raise UsageError(f"eval.readout={readout_src!r}; allowed: latent, truth, first")
+    if readout_src not in READOUTS:
+        raise UsageError(f"eval.readout={readout_src!r}; allowed: {', '.join(READOUTS)}")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -352,15 +354,18 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 obstacle_noise=noise,
                 vae=vae,
                 readout=readout,
-                readout_truth=readout_src == "truth",
+                readout_truth=readout_src.startswith("truth"),
                 seed=seed,
             )
-            if readout_src == "first":  # hold the positions read at the first observation
+            if readout_src in ("first", "truth_repeat", "truth_ordered"):
                 from rmpl.vision.readout import LatentReadoutTransform
 
                 for tr in env.transform:
                     if isinstance(tr, LatentReadoutTransform):
-                        tr.hold = True
+                        if readout_src == "first":  # hold the positions read at the first step
+                            tr.hold = True
+                        else:  # empty slots: copies of present obstacles, not zeros
+                            tr.padding = readout_src.removeprefix("truth_")
             if cfg.policy == "learned":
                 policy = build_actor(state, env, tcfg)
             elif cfg.policy == "heuristic":

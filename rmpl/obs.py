@@ -60,6 +60,17 @@ def padding_sources(active: torch.Tensor) -> torch.Tensor:
     return torch.where(n > 0, src, j)
 
 
+def ordered_sources(active: torch.Tensor) -> torch.Tensor:
+    """(..., M) bool, present slots first -> (..., M) long: slot s shows present obstacle
+    ``floor(s n / M)`` of the n present, so the slots keep the env's order along the start-goal
+    segment (1 of 3: [0, 0, 0]; 2 of 3: [0, 0, 1]) where :func:`padding_sources` cycles
+    ([0, 1, 0]); rows without any obstacle map every slot to itself."""
+    m = active.shape[-1]
+    n = active.sum(-1, keepdim=True)
+    j = torch.arange(m, device=active.device).expand(active.shape)
+    return torch.where(n > 0, torch.div(j * n, m, rounding_mode="floor"), j)
+
+
 def repeat_padding(obstacles: torch.Tensor, src: torch.Tensor | None = None) -> torch.Tensor:
     """(..., M * F) slots [active, features...] -> the same with every empty slot replaced by a
     present one (:func:`padding_sources`); rows without any obstacle stay as they are."""

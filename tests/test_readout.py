@@ -246,6 +246,12 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
                                  experiment="rpl_single"), tmp_path / "first")  # fmt: skip
     assert first["readout"] == "first" and first["trials"] == 2
     assert all(t["readout_obstacle_error"] is not None for t in first["per_trial"])
+    ordered = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=truth_ordered",
+                                   *common, experiment="rpl_single"), tmp_path / "ord")  # fmt: skip
+    assert ordered["readout"] == "truth_ordered" and ordered["trials"] == 1
+    with pytest.raises(UsageError, match="eval.readout='nearest'; allowed: latent, first, truth"):
+        run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=nearest", *common,
+                             experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
     # obs.readout_train=truth: the actor's env reads the simulator's positions (plus the
     # per-episode offset), the evaluation env the readout's
     from rmpl.train import Trainer
@@ -324,3 +330,39 @@ def test_the_error_split_command_rejects_a_missing_vae_in_one_line(tmp_path, cap
     assert e.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and "\n" not in err
+
+
+def test_truth_padding_fills_empty_slots_with_present_obstacles():
+    """eval.readout=truth_repeat|truth_ordered: the empty slots read a copy of a present
+    obstacle's position (cycling, or in the slots' order along the segment), never the origin;
+    present slots read themselves, and 'zeros' keeps the empty slots at 0."""
+    from tensordict import TensorDict
+
+    from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+    from rmpl.obs import ordered_sources, padding_sources
+
+    active = torch.tensor([[1, 0, 0], [1, 1, 0], [1, 1, 1], [0, 0, 0]], dtype=torch.bool)
+    assert ordered_sources(active).tolist() == [[0, 0, 0], [0, 0, 1], [0, 1, 2], [0, 1, 2]]
+    assert padding_sources(active).tolist() == [[0, 0, 0], [0, 1, 0], [0, 1, 2], [0, 1, 2]]
+    d = 4
+    ro = LatentReadout(torch.zeros(d + 1, 3), torch.zeros(3, d + 1, 3), {})
+    ob = torch.zeros(2, MAX_OBSTACLES, OBSTACLE_FEATURES)
+    pos = torch.tensor([[0.4, 0.1, 0.3], [0.5, -0.1, 0.35]])
+    ob[0, 0, 0], ob[0, 0, 1:4] = 1.0, pos[0]  # one obstacle
+    ob[1, :2, 0], ob[1, :2, 1:4] = 1.0, pos  # two obstacles
+    td = TensorDict({"z": torch.zeros(2, d), "ee_pos": torch.zeros(2, 3), "goal_pos": torch.ones(2, 3),
+                     "obstacles": ob.flatten(-2)}, [2])  # fmt: skip
+    got = {}
+    for padding in ("zeros", "repeat", "ordered"):
+        t = LatentReadoutTransform(ro, truth=True, padding=padding)
+        got[padding] = t._call(td.clone())["obstacles_hat"].unflatten(-1, (3, 3))
+    z3 = torch.zeros(3)
+    assert torch.equal(got["zeros"][0], torch.stack([pos[0], z3, z3]))
+    assert torch.equal(got["repeat"][0], pos[0].expand(3, 3))
+    assert torch.equal(got["ordered"][0], pos[0].expand(3, 3))
+    assert torch.equal(got["repeat"][1], torch.stack([pos[0], pos[1], pos[0]]))
+    assert torch.equal(got["ordered"][1], torch.stack([pos[0], pos[0], pos[1]]))
+    with pytest.raises(ValueError, match="readout padding"):
+        LatentReadoutTransform(ro, truth=False, padding="repeat")
+    with pytest.raises(ValueError, match="readout padding"):
+        LatentReadoutTransform(ro, truth=True, padding="nearest")

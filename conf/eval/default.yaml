@@ -4,7 +4,9 @@ obstacle_counts: null      # e.g. [1, 2, 3]: evaluate on each count (generalize_
 video: false               # also write an MP4/GIF per trial from the side camera
 obstacle_noise: 0.0        # m: a state policy reads obstacle positions off by N(0, s^2) per episode
                            # (a diagnostic: what a perception error of that size costs; rmpl/obs.py)
-readout: latent            # latent | truth | first: a policy trained with obs.readout=true reads the simulator's
+readout: latent            # latent | first | truth | truth_repeat | truth_ordered: a policy trained with obs.readout=true reads the simulator's
                            # goal and obstacle positions instead of the readout's (a diagnostic:
                            # what perfect position perception would be worth; rmpl/vision/readout.py),
-                           # or (first) the readout of the episode's first image, held (static scenes)
+                           # or (first) the readout of the episode's first image, held (static scenes);
+                           # truth_repeat | truth_ordered: truth with each empty slot a copy of a present
+                           # obstacle (cycling | keeping the slots' order; truth leaves them at 0)

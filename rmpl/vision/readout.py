@@ -210,6 +210,12 @@ class LatentReadoutTransform(Transform):
     mostly such a per-scene bias (the same scene reads the same), so a policy trained on truth
     plus this offset has seen errors of the size it meets when deployed on the readout.
 
+    ``padding`` (truth only): what the empty slots read -- ``zeros`` (the env's empty slots, at
+    the origin), ``repeat`` (a copy of a present obstacle, cycling, :func:`rmpl.obs.padding_sources`,
+    as the state policies use) or ``ordered`` (:func:`rmpl.obs.ordered_sources`: copies that keep
+    the slots' order along the segment). The same world either way; which form a policy trained
+    on 3 obstacles reads best on fewer is what ``eval.readout=truth_repeat|truth_ordered`` measures.
+
     ``hold`` (readout only; ``eval.readout=first``, for static scenes): the positions are read
     once, from z at the episode's first observation (the arm in its start pose), and held for
     the episode; the offsets from the hand still follow x. The readout's error grows once the
@@ -224,7 +230,10 @@ class LatentReadoutTransform(Transform):
         noise: float = 0.0,
         seed: int = 0,
         hold: bool = False,
+        padding: str = "zeros",
     ):
+        if padding not in ("zeros", "repeat", "ordered") or (padding != "zeros" and not truth):
+            raise ValueError(f"readout padding {padding!r}: zeros, or repeat|ordered with truth")
         if noise < 0 or (noise > 0 and not truth):
             raise ValueError(f"readout noise {noise} needs truth=True and must be >= 0")
         if hold and truth:
@@ -234,6 +243,7 @@ class LatentReadoutTransform(Transform):
         super().__init__(in_keys=ins, out_keys=list(self.OUT))
         self.readout = readout.float()  # cast once, not at every step
         self.truth = bool(truth)
+        self.padding = padding
         self.noise = float(noise)
         self.gen = torch.Generator().manual_seed(int(seed))
         self.offset = torch.zeros(1 + readout.num_slots, 3)  # goal, then the obstacle slots
@@ -246,6 +256,12 @@ class LatentReadoutTransform(Transform):
         if self.truth:
             goal = td.get("goal_pos")
             ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
+            if self.padding != "zeros":
+                from rmpl.obs import ordered_sources, padding_sources
+
+                fn = padding_sources if self.padding == "repeat" else ordered_sources
+                src = fn(ob[..., 0] > 0.5)
+                ob = torch.gather(ob, -2, src.unsqueeze(-1).expand_as(ob))
             present = ob[..., :n, :1]
             goal = goal + self.offset[0].to(goal)
             obst = ((ob[..., :n, 1:4] + self.offset[1:].to(goal)) * present).flatten(-2)

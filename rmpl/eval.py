@@ -311,6 +311,12 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     readout_src = str(cfg.eval.get("readout", "latent"))  # a diagnostic (rmpl.vision.readout)
     if readout_src not in READOUTS:
         raise UsageError(f"eval.readout={readout_src!r}; allowed: {', '.join(READOUTS)}")
+    leaf = str(cfg.eval.get("collision_leaf", "none"))  # rmpl.rmp.collision on what obstacles
+    if leaf not in ("none", "truth", "readout") or (cfg.policy == "oracle" and leaf == "readout"):
+        raise UsageError(f"eval.collision_leaf={leaf!r}; allowed: none, truth, readout (learned)")
+    radius = float(cfg.eval.get("perceived_radius", 0.06))
+    if leaf == "readout" and not radius > 0:
+        raise UsageError(f"eval.perceived_radius={radius} must be > 0 (metres)")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -326,6 +332,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             f"eval.readout={readout_src} needs a policy trained with obs.readout=true (none of "
             "the checkpoints to evaluate was)"
         )
+    if leaf == "readout" and not all(s[4] is not None for s in sources):
+        raise UsageError(
+            "eval.collision_leaf=readout needs policies trained with obs.readout=true (it avoids "
+            "the obstacles their readout sees)"
+        )
     for path, state, tcfg, vae, readout in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
         run_env = env_cfg
@@ -337,7 +348,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         task = task_config(run_env, pixels=obs_kind == "vision")
         for n in counts:
             t = task if n is None else replace(task, num_obstacles=int(n), min_obstacles=None)
-            rmp = dict(tcfg["rmp"], collision=True) if cfg.policy == "oracle" else tcfg["rmp"]
+            with_leaf = cfg.policy == "oracle" or leaf != "none"
+            rmp = dict(tcfg["rmp"], collision=True) if with_leaf else tcfg["rmp"]
             env = make_stack(
                 t,
                 rmp=rmp,
@@ -355,6 +367,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 vae=vae,
                 readout=readout,
                 readout_truth=readout_src.startswith("truth"),
+                perceived_radius=radius if leaf == "readout" else None,
                 seed=seed,
             )
             if readout_src in ("first", "truth_repeat", "truth_ordered"):
@@ -392,6 +405,10 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         result["obstacle_noise"] = noise
     if readout_src != "latent":
         result["readout"] = readout_src
+    if leaf != "none":
+        result["collision_leaf"] = leaf
+        if leaf == "readout":
+            result["perceived_radius"] = radius
     if render_notes:  # render settings taken from the training runs (render_settings)
         result["render_from_run"] = render_notes
     if counts != [None]:

@@ -109,6 +109,7 @@ def make_stack(
     readout_noise: float = 0.0,
     obstacle_features: str = "full",
     actor_latent: bool = True,
+    perceived_radius: float | None = None,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -121,13 +122,19 @@ def make_stack(
     positions read off z join the observation (``actor_latent=False``: in place of z)
     (:mod:`rmpl.vision.readout`; ``readout_truth``:
     the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis)
-    (:mod:`rmpl.obs`)."""
+    (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with ``rmp["collision"]`` and a
+    readout): the collision leaf avoids spheres of that radius at the readout's positions
+    (:class:`rmpl.vision.readout.PerceivedObstacles`) instead of the simulator's obstacles."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
     ctrl_cost = rmp.pop("ctrl_cost", 0.05)
     base = make_env(task, seed=seed, device="cpu")
-    transforms = [RMPflowTransform(make_rmpflow(**rmp), ctrl_cost=ctrl_cost)]
+    perceived = perceived_radius is not None
+    if perceived and (readout is None or not rmp.get("collision")):
+        raise ValueError("perceived obstacles need a readout and a tree with a collision leaf")
+    ob_key = "obstacles_perceived" if perceived else "obstacles"
+    transforms = [RMPflowTransform(make_rmpflow(**rmp), ctrl_cost=ctrl_cost, obstacles_key=ob_key)]
     if obs_kind == "vision":
         if vae is None:
             raise ValueError("obs.kind=vision needs a VAE (see rmpl.vision)")
@@ -140,6 +147,10 @@ def make_stack(
         readout_truth=readout_truth, readout_noise=readout_noise,
         obstacle_features=obstacle_features, actor_latent=actor_latent,
     )  # fmt: skip
+    if perceived:
+        from rmpl.vision.readout import PerceivedObstacles
+
+        transforms.append(PerceivedObstacles(readout.num_slots, perceived_radius))
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":
         from torchrl.envs import DeviceCastTransform

@@ -249,6 +249,12 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     ordered = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=truth_ordered",
                                    *common, experiment="rpl_single"), tmp_path / "ord")  # fmt: skip
     assert ordered["readout"] == "truth_ordered" and ordered["trials"] == 1
+    leaf = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
+                                *common, experiment="rpl_single"), tmp_path / "leaf")  # fmt: skip
+    assert leaf["collision_leaf"] == "readout" and leaf["perceived_radius"] == 0.06
+    with pytest.raises(UsageError, match="eval.collision_leaf='model'; allowed: none, truth"):
+        run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=model", *common,
+                             experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
     with pytest.raises(UsageError, match="eval.readout='nearest'; allowed: latent, first, truth"):
         run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=nearest", *common,
                              experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
@@ -366,3 +372,43 @@ def test_truth_padding_fills_empty_slots_with_present_obstacles():
         LatentReadoutTransform(ro, truth=False, padding="repeat")
     with pytest.raises(ValueError, match="readout padding"):
         LatentReadoutTransform(ro, truth=True, padding="nearest")
+
+
+def test_perceived_obstacles_feed_the_collision_leaf(tmp_path):
+    """eval.collision_leaf=readout: the tree's collision leaf reads spheres at the readout's
+    positions (``obstacles_perceived``), not the simulator's obstacles; the leaf's logged
+    output is the one the tree computes from those spheres."""
+    from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, SHAPES, TaskConfig
+    from rmpl.stack import make_stack
+    from rmpl.vision.readout import PerceivedObstacles
+    from rmpl.vision.vae import BetaVAE
+
+    torch.manual_seed(0)
+    vae = BetaVAE(64, 16).eval()
+    z, goal, obst, mask, groups, _ = _synthetic(600, d=16)
+    ro = fit_readout(z, goal, obst, mask, (1,), 1, groups)
+    task = TaskConfig(pixels=True, horizon=5)
+    rmp = {"baseline": True, "collision": True}
+    env = make_stack(task, rmp=rmp, obs_kind="vision", relative=False, vae=vae, readout=ro,
+                     perceived_radius=0.05)  # fmt: skip
+    assert env.transform[0].obstacles_key == "obstacles_perceived"
+    td = env.rollout(3)
+    per = td["obstacles_perceived"].unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
+    assert torch.equal(per[..., 0, 1:4], td["obstacles_hat"])
+    assert torch.all(per[..., 0, 0] == 1) and torch.all(per[..., 1:, :] == 0)
+    assert torch.all(per[..., 0, 4:7] == 0.05) and torch.all(
+        per[..., 0, 7 + SHAPES.index("sphere")] == 1
+    )
+    tree = env.transform[0].rmpflow
+    for i in range(3):
+        q, qd, g, a = (td[k][i].double() for k in ("q", "qd", "goal_pos", "action"))
+        seen = tree(q, qd, g, a.clamp(-1, 1), td["obstacles_perceived"][i].double())["collision"]
+        true = tree(q, qd, g, a.clamp(-1, 1), td["obstacles"][i].double())["collision"]
+        assert torch.allclose(td["next", "rmp", "collision"][i].double(), seen, atol=1e-5)
+        if i == 0:
+            assert not torch.allclose(seen, true, atol=1e-5)  # the readout is not the truth
+    with pytest.raises(ValueError, match="perceived obstacles need a readout"):
+        make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
+                   readout=ro, perceived_radius=0.05)  # fmt: skip
+    with pytest.raises(ValueError, match="perceived obstacles"):
+        PerceivedObstacles(1, 0.0)

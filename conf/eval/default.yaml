@@ -10,3 +10,7 @@ readout: latent            # latent | first | truth | truth_repeat | truth_order
                            # or (first) the readout of the episode's first image, held (static scenes);
                            # truth_repeat | truth_ordered: truth with each empty slot a copy of a present
                            # obstacle (cycling | keeping the slots' order; truth leaves them at 0)
+collision_leaf: none       # none | truth | readout: add the analytic collision-avoidance leaf (rmpl/rmp/collision.py)
+                           # to a learned policy's tree, avoiding the simulator's obstacles (truth) or
+                           # spheres at the positions its readout reads off z (readout; not the paper's)
+perceived_radius: 0.06     # m: the radius of those spheres (the readout gives no size)

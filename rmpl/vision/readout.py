@@ -293,6 +293,48 @@ class LatentReadoutTransform(Transform):
         return spec
 
 
+class PerceivedObstacles(Transform):
+    """``obstacles_hat`` (3 n) -> ``obstacles_perceived`` (the env's obstacle-state layout,
+    ``MAX_OBSTACLES`` x ``[active, position, half extents, one-hot shape]``): each readout slot as
+    a sphere of a fixed ``radius`` at the position read off z, for the analytic collision leaf
+    (:mod:`rmpl.rmp.collision`) to avoid what the camera saw (``eval.collision_leaf=readout``;
+    not the paper's). The readout gives no size or shape, so every slot is the same sphere::
+
+        obstacles_perceived_s = [1, obstacles_hat_s, radius (3), one-hot(sphere)]   s < n
+        obstacles_perceived_s = 0                                                    s >= n
+    """
+
+    def __init__(self, num_slots: int, radius: float):
+        from rmpl.env.task import MAX_OBSTACLES
+
+        if not 0 < num_slots <= MAX_OBSTACLES or not radius > 0:
+            raise ValueError(f"perceived obstacles: {num_slots} slots of radius {radius} m")
+        super().__init__(in_keys=["obstacles_hat"], out_keys=["obstacles_perceived"])
+        self.num_slots, self.radius = int(num_slots), float(radius)
+
+    def _call(self, td: TensorDictBase) -> TensorDictBase:
+        from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, SHAPES
+
+        pos = td.get("obstacles_hat").unflatten(-1, (self.num_slots, 3))
+        out = pos.new_zeros(*pos.shape[:-2], MAX_OBSTACLES, OBSTACLE_FEATURES)
+        out[..., : self.num_slots, 0] = 1.0
+        out[..., : self.num_slots, 1:4] = pos
+        out[..., : self.num_slots, 4:7] = self.radius
+        out[..., : self.num_slots, 7 + SHAPES.index("sphere")] = 1.0
+        td.set("obstacles_perceived", out.flatten(-2))
+        return td
+
+    def _reset(self, td, td_reset):
+        return self._call(td_reset)
+
+    def transform_observation_spec(self, spec: Composite) -> Composite:
+        from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+
+        size = MAX_OBSTACLES * OBSTACLE_FEATURES
+        spec["obstacles_perceived"] = Unbounded((size,), dtype=torch.float32, device=spec.device)
+        return spec
+
+
 def error_split(err: torch.Tensor, groups: torch.Tensor) -> dict[str, list[float]]:
     """Readout errors (N, 3) of images grouped by scene (N,) -> rms per axis (m) of the whole
     error, of its per-scene mean (the bias every image of a scene shares) and of the rest::
@@ -370,7 +412,7 @@ def main(argv: list[str] | None = None) -> None:
 
 
 __all__ = [
-    "LatentReadout", "LatentReadoutTransform", "error_split", "fit_readout", "resolve_readout",
+    "LatentReadout", "LatentReadoutTransform", "PerceivedObstacles", "error_split", "fit_readout", "resolve_readout",
     "vae_and_collection",
 ]  # fmt: skip
 

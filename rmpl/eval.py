@@ -45,7 +45,7 @@ POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # run's values (its VAE was trained on those images), whatever the evaluation's config says
 RENDER_KEYS = ("image_size", "shadows")
 # eval.readout: what a policy trained with obs.readout=true reads (rmpl.vision.readout)
-READOUTS = ("latent", "first", "truth", "truth_repeat", "truth_ordered")
+READOUTS = ("latent", "truth", "first", "truth_repeat", "truth_ordered")
 RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")
 
 
@@ -312,8 +312,17 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if readout_src not in READOUTS:
         raise UsageError(f"eval.readout={readout_src!r}; allowed: {', '.join(READOUTS)}")
     leaf = str(cfg.eval.get("collision_leaf", "none"))  # rmpl.rmp.collision on what obstacles
-    if leaf not in ("none", "truth", "readout") or (cfg.policy == "oracle" and leaf == "readout"):
-        raise UsageError(f"eval.collision_leaf={leaf!r}; allowed: none, truth, readout (learned)")
+    if leaf not in ("none", "truth", "readout"):
+        raise UsageError(f"eval.collision_leaf={leaf!r}; allowed: none, truth, readout")
+    # a floor on the image: the classical tree avoiding what a readout policy's run reads off z
+    borrowed = leaf == "readout" and cfg.policy in ("zero", "oracle")
+    if leaf == "readout" and cfg.policy not in ("learned", "zero", "oracle"):
+        raise UsageError("eval.collision_leaf=readout needs policy=learned, zero or oracle")
+    if borrowed and not (cfg.run or cfg.checkpoint):
+        raise UsageError(
+            f"policy={cfg.policy} eval.collision_leaf=readout reads the VAE and readout of a "
+            "run=DIR or checkpoint=PATH trained with obs.readout=true; give one"
+        )
     radius = float(cfg.eval.get("perceived_radius", 0.06))
     if leaf == "readout" and not radius > 0:
         raise UsageError(f"eval.perceived_radius={radius} must be > 0 (metres)")
@@ -321,7 +330,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
     groups, render_notes = [], []
-    if cfg.policy == "learned":
+    if cfg.policy == "learned" or borrowed:
         sources = [(p, *load_learned(p)) for p in find_checkpoints(cfg)]
     else:
         sources = [(None, None, OmegaConf.to_container(cfg, resolve=True), None, None)]
@@ -338,7 +347,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             "the obstacles their readout sees)"
         )
     for path, state, tcfg, vae, readout in sources:
-        obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" else "state"
+        obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" or borrowed else "state"
         run_env = env_cfg
         if obs_kind == "vision":
             run_env, notes = render_settings(env_cfg, tcfg["env"])

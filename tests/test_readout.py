@@ -252,10 +252,18 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     leaf = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
                                 *common, experiment="rpl_single"), tmp_path / "leaf")  # fmt: skip
     assert leaf["collision_leaf"] == "readout" and leaf["perceived_radius"] == 0.06
+    # the classical floor on the same image: a zero residual, the leaf on the run's readout
+    floor = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
+                                 "policy=oracle", *common, experiment="rpl_single"),
+                     tmp_path / "floor")  # fmt: skip
+    assert floor["policy"] == "oracle" and floor["per_trial"][0]["readout_goal_error"] is not None
+    with pytest.raises(UsageError, match="reads the VAE and readout of a run=DIR"):
+        run_eval(compose_cfg("eval.trials=1", "eval.collision_leaf=readout", "policy=zero",
+                             *common, experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
     with pytest.raises(UsageError, match="eval.collision_leaf='model'; allowed: none, truth"):
         run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=model", *common,
                              experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
-    with pytest.raises(UsageError, match="eval.readout='nearest'; allowed: latent, first, truth"):
+    with pytest.raises(UsageError, match="eval.readout='nearest'; allowed: latent, truth, first"):
         run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=nearest", *common,
                              experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
     # obs.readout_train=truth: the actor's env reads the simulator's positions (plus the

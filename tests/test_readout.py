@@ -252,6 +252,9 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     leaf = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
                                 *common, experiment="rpl_single"), tmp_path / "leaf")  # fmt: skip
     assert leaf["collision_leaf"] == "readout" and leaf["perceived_radius"] == 0.06
+    on_truth = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=truth",
+                                    *common, experiment="rpl_single"), tmp_path / "leaf_truth")  # fmt: skip
+    assert on_truth["collision_leaf"] == "truth" and "perceived_radius" not in on_truth
     # the classical floor on the same image: a zero residual, the leaf on the run's readout
     floor = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
                                  "policy=oracle", *common, experiment="rpl_single"),

@@ -257,11 +257,12 @@ class LatentReadoutTransform(Transform):
             goal = td.get("goal_pos")
             ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
             if self.padding != "zeros":
-                from rmpl.obs import ordered_sources, padding_sources
+                from rmpl.obs import ordered_sources, padding_sources, repeat_padding
 
                 fn = padding_sources if self.padding == "repeat" else ordered_sources
-                src = fn(ob[..., 0] > 0.5)
-                ob = torch.gather(ob, -2, src.unsqueeze(-1).expand_as(ob))
+                ob = repeat_padding(ob.flatten(-2), fn(ob[..., 0] > 0.5)).unflatten(
+                    -1, ob.shape[-2:]
+                )
             present = ob[..., :n, :1]
             goal = goal + self.offset[0].to(goal)
             obst = ((ob[..., :n, 1:4] + self.offset[1:].to(goal)) * present).flatten(-2)

@@ -45,7 +45,7 @@ POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # run's values (its VAE was trained on those images), whatever the evaluation's config says
 RENDER_KEYS = ("image_size", "shadows")
 # eval.readout: what a policy trained with obs.readout=true reads (rmpl.vision.readout)
-READOUTS = ("latent", "truth", "first", "truth_repeat", "truth_ordered")
+READOUTS = ("latent", "truth", "first", "truth_repeat", "truth_ordered", "padded")
 RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")
 
 
@@ -103,6 +103,20 @@ def grid_cell(checkpoint: Path) -> str:
     name = checkpoint.parent.name
     items = [i for i in name.split(",") if i and not i.startswith("seed=")]
     return ",".join(items) or "default"
+
+
+def padded_readout(state: dict, vae, readout):
+    """``eval.readout=padded``: the readout of the run's VAE with the same slots, refitted on
+    the VAE's collection with 1 to n obstacles, each empty slot labelled by an ordered copy of a
+    present obstacle (:func:`rmpl.vision.readout.fit_readout`; fitted once, cached beside the
+    VAE as ``readout_n1..n_sn_ordered.pt``); None for a run without a readout."""
+    if readout is None:
+        return None
+    from rmpl.vision.readout import resolve_readout
+
+    n = readout.num_slots
+    ro, _ = resolve_readout(state["vae"]["path"], vae, tuple(range(1, n + 1)), n, "ordered")
+    return ro
 
 
 def load_learned(path: Path, device: str = "cpu"):
@@ -346,6 +360,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             "eval.collision_leaf=readout needs policies trained with obs.readout=true (it avoids "
             "the obstacles their readout sees)"
         )
+    if readout_src == "padded":  # the same VAE's readout refitted on 1..n obstacles
+        sources = [(p, st, tc, v, padded_readout(st, v, ro)) for p, st, tc, v, ro in sources]
     for path, state, tcfg, vae, readout in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" or borrowed else "state"
         run_env = env_cfg

@@ -68,6 +68,28 @@ def test_obstacle_slots_are_fitted_on_the_training_counts_only():
         fit_readout(z[:40], goal[:40], obst[:40], mask[:40], (1,), 1, groups[:40])
 
 
+def test_a_padded_fit_aims_spare_slots_at_present_obstacles():
+    """padding=ordered: every slot fits on every image with an obstacle, an empty slot's label
+    an ordered copy of a present one. When all slots share one affine map the copies are that
+    map too, so the fit recovers it on every slot; with slot-specific maps, on 1-obstacle images
+    the padded slot 2 reads near the one obstacle, the 3-obstacle fit's slot 2 far from it."""
+    z, goal, obst, mask, groups, (wg, bg, wo, bo) = _synthetic()
+    count = mask.sum(1)
+    shared = torch.einsum("nd,dk->nk", z, wo[0])[:, None].expand(-1, 3, -1) + bo[0]
+    ro = fit_readout(z, goal, shared, mask, (1, 2, 3), 3, groups, padding="ordered")
+    for s in range(3):
+        assert torch.allclose(ro.w_obstacles[s, :-1].float(), wo[0], atol=1e-4)
+        assert ro.metrics[f"n_fit/obstacle{s}"] == len(z)  # every row has an obstacle here
+    assert ro.metrics["padding"] == "ordered"
+    padded = fit_readout(z, goal, obst, mask, (1, 2, 3), 3, groups, padding="ordered")
+    three = fit_readout(z, goal, obst, mask, (3,), 3, groups)
+    one = count == 1
+    near = lambda r: (r(z[one])[1].view(-1, 3, 3)[:, 2] - obst[one, 0]).norm(dim=-1).mean()  # noqa: E731
+    assert near(padded) < 0.7 * near(three)
+    with pytest.raises(ValueError, match="padding"):
+        fit_readout(z, goal, obst, mask, (1, 2, 3), 3, groups, padding="zeros")
+
+
 def test_save_load_round_trip(tmp_path):
     z, goal, obst, mask, groups, _ = _synthetic(600)
     ro = fit_readout(z, goal, obst, mask, (1, 2, 3), 3, groups)
@@ -249,6 +271,11 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     ordered = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=truth_ordered",
                                    *common, experiment="rpl_single"), tmp_path / "ord")  # fmt: skip
     assert ordered["readout"] == "truth_ordered" and ordered["trials"] == 1
+    padded = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=padded",
+                                  *common, experiment="rpl_single"), tmp_path / "pad")  # fmt: skip
+    assert padded["readout"] == "padded" and padded["trials"] == 1
+    fitted = LatentReadout.load(tmp_path / "vae" / "readout_n1_s1_ordered.pt")  # fitted, cached
+    assert fitted.metrics["padding"] == "ordered" and fitted.num_slots == 1
     leaf = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
                                 *common, experiment="rpl_single"), tmp_path / "leaf")  # fmt: skip
     assert leaf["collision_leaf"] == "readout" and leaf["perceived_radius"] == 0.06

@@ -2,7 +2,8 @@
 
 import torch
 
-from rmpl.studies.readout_slots import count_accuracy, padded_labels, slot_distances
+from rmpl.studies.readout_slots import count_accuracy, slot_distances
+from rmpl.vision.readout import padded_labels
 
 
 def test_slot_distances_find_phantoms_and_unseen_obstacles():

@@ -30,6 +30,7 @@ from pathlib import Path
 import torch
 
 from rmpl.vision.probe import ridge_fit, ridge_predict
+from rmpl.vision.readout import padded_labels
 
 PHANTOM = 0.05  # m
 
@@ -42,14 +43,6 @@ def slot_distances(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tens
     slot = torch.where(mask[:, None, :], d, inf).min(-1).values
     real = torch.where(mask, d.min(1).values, inf)
     return slot, real
-
-
-def padded_labels(obstacles: torch.Tensor, mask: torch.Tensor, how: str) -> torch.Tensor:
-    """(N, M, 3): every empty slot a copy of a present obstacle (``repeat`` or ``ordered``)."""
-    from rmpl.obs import ordered_sources, padding_sources
-
-    src = (padding_sources if how == "repeat" else ordered_sources)(mask)
-    return torch.gather(obstacles, 1, src[..., None].expand_as(obstacles))
 
 
 def count_accuracy(feats: torch.Tensor, n: torch.Tensor, train: torch.Tensor) -> float:

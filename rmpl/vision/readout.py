@@ -9,7 +9,13 @@ the pretraining collection recorded, fitted once per VAE and obstacle count and 
 
 ``W_g`` is fitted on every image of the collection, ``W_s`` on the images that hold exactly
 the training task's obstacle counts and have slot ``s`` filled (the slot means the same there as
-in training). The privileged labels enter pretraining only, as for the position head
+in training). With ``padding`` (``ordered`` or ``repeat``; ``eval.readout=padded``) every slot is
+instead fitted on every image with 1 to n obstacles, an empty slot's label being a copy of a
+present obstacle (:func:`padded_labels`), so that on fewer obstacles than slots the readout aims
+its spare slots at obstacles that are there rather than at the positions a 3-obstacle scene would
+have (session 17's phantom slots, docs/learning.md)::
+
+    obstacles_hat_s = W_s^T [z, 1] ~ p_src(s)      src = ordered_sources(mask) or padding_sources(mask) The privileged labels enter pretraining only, as for the position head
 (``vision.label_weight``); at run time the readout sees nothing but z. Because it is linear in
 z, it adds no information: it hands the actor the positions in the form the state policy uses,
 together with the offsets from the end effector ``goal_hat - x`` and ``obstacles_hat_s - x``
@@ -38,6 +44,7 @@ from torchrl.envs.transforms import Transform
 from rmpl.vision.probe import ridge_fit, ridge_predict
 
 FORMAT = "rmpl-latent-readout"
+PADDINGS = ("ordered", "repeat")  # labels of empty slots in a padded fit (padded_labels)
 
 
 @dataclass
@@ -87,6 +94,19 @@ class LatentReadout:
         return LatentReadout(self.w_goal.float(), self.w_obstacles.float(), self.metrics)
 
 
+def padded_labels(obstacles: torch.Tensor, mask: torch.Tensor, how: str) -> torch.Tensor:
+    """(N, M, 3) positions with ``mask`` (N, M), present slots first -> (N, M, 3) with every
+    empty slot a copy of a present obstacle: ``ordered`` (:func:`rmpl.obs.ordered_sources`, the
+    slots keep their order along the segment) or ``repeat`` (:func:`rmpl.obs.padding_sources`,
+    cycling); rows without any obstacle are returned as they are."""
+    from rmpl.obs import ordered_sources, padding_sources
+
+    if how not in PADDINGS:
+        raise ValueError(f"readout padding {how!r}: one of {', '.join(PADDINGS)}")
+    src = (padding_sources if how == "repeat" else ordered_sources)(mask)
+    return torch.gather(obstacles, 1, src[..., None].expand_as(obstacles))
+
+
 def _rms(y: torch.Tensor, yhat: torch.Tensor) -> float:
     """3-D rms error (m) of (N, 3) predictions."""
     return float((y - yhat).square().sum(1).mean().sqrt())
@@ -102,17 +122,23 @@ def fit_readout(
     groups: torch.Tensor,
     lam: float = 1e-3,
     holdout: float = 0.2,
+    padding: str | None = None,
 ) -> LatentReadout:
     """The readout of the module docstring from latents ``z`` (N, d), labels ``goal`` (N, 3),
-    ``obstacles`` (N, M, 3) with ``mask`` (N, M); ``counts``: the obstacle counts whose images
-    fit the obstacle slots; ``groups`` (N,): scene ids for the held-out split."""
+    ``obstacles`` (N, M, 3) with ``mask`` (N, M), present slots first; ``counts``: the obstacle
+    counts whose images fit the obstacle slots; ``groups`` (N,): scene ids for the held-out split;
+    ``padding``: None (slot s on the images with it filled) or how :func:`padded_labels` fills
+    the empty slots of images with fewer obstacles (then every slot fits on every such image)."""
     z, goal, obstacles = z.double(), goal.double(), obstacles.double()
     n_ob = mask.sum(1)
     in_counts = torch.isin(n_ob, torch.as_tensor(counts, dtype=n_ob.dtype))
+    if padding is not None:
+        obstacles = padded_labels(obstacles, mask, padding)
+        mask = (n_ob > 0)[:, None].expand_as(mask)
     scenes = torch.unique(groups)
     perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
     held = torch.isin(groups, perm[: int(len(perm) * holdout)])
-    metrics: dict = {"counts": list(counts), "n_images": len(z)}
+    metrics: dict = {"counts": list(counts), "n_images": len(z), "padding": padding}
 
     def fit(rows: torch.Tensor, y: torch.Tensor, name: str) -> torch.Tensor:
         tr, va = rows & ~held, rows & held
@@ -137,20 +163,23 @@ def readout_counts(num_obstacles: int, min_obstacles: int | None) -> tuple[int, 
     return tuple(range(lo, int(num_obstacles) + 1))
 
 
-def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int) -> tuple:
-    """(readout, info) for the VAE at ``vae_path``: ``readout_n{counts}_s{slots}.pt`` beside it,
-    fitted from the VAE's own collection (its folder's ``dataset/``, else ``outputs/vae/data_*``
-    from the VAE's recorded settings) the first time it is asked for."""
+def resolve_readout(
+    vae_path: str, vae, counts: tuple[int, ...], num_slots: int, padding: str | None = None
+) -> tuple:
+    """(readout, info) for the VAE at ``vae_path``: ``readout_n{counts}_s{slots}[_{padding}].pt``
+    beside it, fitted from the VAE's own collection (its folder's ``dataset/``, else
+    ``outputs/vae/data_*`` from the VAE's recorded settings) the first time it is asked for."""
     from rmpl.config import UsageError
     from rmpl.vision.cache import global_rng_kept
 
     vdir = Path(vae_path).parent
-    path = vdir / f"readout_n{''.join(map(str, counts))}_s{num_slots}.pt"
+    tail = f"_{padding}" if padding else ""
+    path = vdir / f"readout_n{''.join(map(str, counts))}_s{num_slots}{tail}.pt"
     with (vdir / ".readout.lock").open("w") as lock:  # parallel jobs: one fits, the others wait
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not path.exists():
             with global_rng_kept():  # a first fit must not change the run that asked for it
-                _fit_and_save(vae_path, vae, counts, num_slots, path)
+                _fit_and_save(vae_path, vae, counts, num_slots, path, padding)
     try:
         ro = LatentReadout.load(path)
     except ValueError as e:
@@ -161,7 +190,9 @@ def resolve_readout(vae_path: str, vae, counts: tuple[int, ...], num_slots: int)
     return ro, {"path": str(path), "metrics": json.loads(json.dumps(ro.metrics))}
 
 
-def _fit_and_save(vae_path: str, vae, counts: tuple[int, ...], num_slots: int, path: Path) -> None:
+def _fit_and_save(
+    vae_path: str, vae, counts: tuple[int, ...], num_slots: int, path: Path, padding: str | None
+) -> None:
     """Fit the readout of :func:`resolve_readout` on the VAE's collection and save it to ``path``."""
     from rmpl.config import UsageError
     from rmpl.vision.cache import dataset_dir
@@ -188,7 +219,7 @@ def _fit_and_save(vae_path: str, vae, counts: tuple[int, ...], num_slots: int, p
     try:
         ro = fit_readout(
             z, data["goal_pos"], data["obstacles_pos"], data["obstacle_mask"].bool(),
-            counts, num_slots, scene_ids(data["goal_pos"]),
+            counts, num_slots, scene_ids(data["goal_pos"]), padding=padding,
         )  # fmt: skip
     except ValueError as e:  # too few images for a slot: a collection too small
         raise UsageError(f"obs.readout=true: {data_dir}: {e}") from None

@@ -15,12 +15,13 @@ present obstacle (:func:`padded_labels`), so that on fewer obstacles than slots 
 its spare slots at obstacles that are there rather than at the positions a 3-obstacle scene would
 have (session 17's phantom slots, docs/learning.md)::
 
-    obstacles_hat_s = W_s^T [z, 1] ~ p_src(s)      src = ordered_sources(mask) or padding_sources(mask) The privileged labels enter pretraining only, as for the position head
-(``vision.label_weight``); at run time the readout sees nothing but z. Because it is linear in
-z, it adds no information: it hands the actor the positions in the form the state policy uses,
-together with the offsets from the end effector ``goal_hat - x`` and ``obstacles_hat_s - x``
-(:class:`LatentReadoutTransform`), which were worth 12 points to the state policy
-(docs/learning.md, Session 6, ``norel``).
+    obstacles_hat_s = W_s^T [z, 1] ~ p_src(s)     src: rmpl.obs.ordered_sources or padding_sources
+
+The privileged labels enter pretraining only, as for the position head (``vision.label_weight``);
+at run time the readout sees nothing but z. Because it is linear in z, it adds no information:
+it hands the actor the positions in the form the state policy uses, together with the offsets
+from the end effector ``goal_hat - x`` and ``obstacles_hat_s - x`` (:class:`LatentReadoutTransform`),
+which were worth 12 points to the state policy (docs/learning.md, Session 6, ``norel``).
 
 Held-out quality: the fit is scored first on held-out scenes (an 80/20 split by scene, the
 rms error per output in metres, ``metrics``), then refitted on all images.

@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rmpl.studies import write_json
+
 
 def load_policy(files: list[Path]) -> dict[int, str]:
     """``{scene_seed: outcome}`` over ``files`` (ValueError if a file has no per-trial records
@@ -115,8 +117,7 @@ def main(argv: list[str] | None = None) -> dict:
     result = {"scenes": n, "failures": {k: sorted(v) for k, v in fails.items()},
               "pairs": rows, "by_count": hist}  # fmt: skip
     if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(result, indent=2, allow_nan=False))
+        write_json(a.json, result)
     return result
 
 

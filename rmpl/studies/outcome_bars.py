@@ -25,6 +25,8 @@ from pathlib import Path
 
 import numpy as np
 
+from rmpl.studies import save_figure, write_json
+
 SHARES = ("success", "near_goal", "failure_collision", "failure_other")
 STACK = ("failure_collision", "failure_other", "near_goal", "success")  # bottom to top
 COLORS = {"success": "#2ca02c", "near_goal": "#bcbd22", "failure_collision": "#d62728",
@@ -110,12 +112,7 @@ def figure(table: dict, out_dir: Path, target: float | None) -> list[Path]:
     fig.legend(handles, names, loc="upper center", ncol=4, fontsize=8, frameon=False)
     fig.suptitle(f"outcomes per evaluation mode (mean over seeds; bar: failure std{extra})",
                  fontsize=9, y=0.93)  # fmt: skip
-    fig.tight_layout(rect=(0, 0, 1, 0.88))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    paths = [out_dir / "outcomes.png", out_dir / "outcomes.svg"]
-    for p in paths:
-        fig.savefig(p, dpi=120)
-    plt.close(fig)
+    paths = save_figure(fig, out_dir / "outcomes", rect=(0, 0, 1, 0.88))
     return paths
 
 
@@ -161,8 +158,7 @@ def main(argv: list[str] | None = None) -> dict:
     print(markdown(table))
     print("\nwrote " + ", ".join(map(str, paths)))
     if a.json:
-        a.json.parent.mkdir(parents=True, exist_ok=True)
-        a.json.write_text(json.dumps(table, indent=2, allow_nan=False))
+        write_json(a.json, table)
     return table
 
 

@@ -7,6 +7,9 @@
     obstacle_velocity=True adds per slot v_i                       (+9)
     obstacle_features=position zeroes each slot's half extents and shape (a diagnostic: what
     the obstacle's size and shape are worth, which the image latent barely carries)
+    obstacle_features=clearance replaces the slots (and their offsets) by the arm's clearance
+    per link group, :class:`ClearanceFeatures`: [q, qd, x, xd, goal_pos, clearance, goal_rel]
+    (20 + 3 + 4 G + 3), the same vector for any order or repetition of the obstacles
 
 ``vision`` (the paper's s_r = [q, qd, x, xd, z])::
 
@@ -37,6 +40,7 @@ env's ``"obstacles"`` (what the teacher and the oracle read) is never changed.
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
@@ -45,6 +49,29 @@ from torchrl.envs.transforms import CatTensors, Transform
 from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
 
 PROPRIO_KEYS = ["q", "qd", "ee_pos", "ee_vel"]
+
+
+def _all_points(points) -> np.ndarray:
+    return np.ones(len(points), dtype=bool)
+
+
+def _fingers(points) -> np.ndarray:
+    return points.offset[:, 2] > 0.17  # the finger spheres sit beyond the hand (z > 0.17 m)
+
+
+def _flange_hand(points) -> np.ndarray:
+    return ~_fingers(points)
+
+
+# link groups of :class:`ClearanceFeatures`: (joints, selector of the control points)
+CLEARANCE_GROUPS = (
+    ((3,), _all_points),
+    ((4,), _all_points),
+    ((5,), _all_points),
+    ((6,), _all_points),
+    ((7,), _flange_hand),
+    ((7,), _fingers),
+)
 
 
 def padding_sources(active: torch.Tensor) -> torch.Tensor:
@@ -146,7 +173,7 @@ class RelativeFeatures(Transform):
 
 
 CRITIC_CHOICES = ("same", "privileged")
-FEATURE_CHOICES = ("full", "position")
+FEATURE_CHOICES = ("full", "position", "clearance")
 
 
 class ObstaclePositionsOnly(Transform):
@@ -169,6 +196,74 @@ class ObstaclePositionsOnly(Transform):
     def transform_observation_spec(self, spec: Composite) -> Composite:
         spec["obstacles_pos_only"] = Unbounded(
             (MAX_OBSTACLES * OBSTACLE_FEATURES,), dtype=torch.float32, device=spec.device
+        )
+        return spec
+
+
+class ClearanceFeatures(Transform):
+    """``obstacle_clearance`` (4 G): the arm's clearance to the obstacle set, per link group
+    (``obstacle_features=clearance``; not the paper's). With the control-point spheres
+    ``(p_k(q), r_k)`` of :data:`rmpl.rmp.collision.CONTROL_POINTS` grouped by
+    :data:`CLEARANCE_GROUPS`, ``d_o`` the signed surface distance of present obstacle ``o`` and
+    ``n_o`` its unit normal (:func:`rmpl.rmp.collision.obstacle_distance`)::
+
+        (k*, o*) = argmin_{k in g, o present} d_o(p_k) - r_k
+        c_g      = min(d_o*(p_k*) - r_k*, c_max),     n_g = n_o*(p_k*)   (0 if nothing is present)
+        feature_g = [c_g, n_g]                         (4 per group)
+
+    A minimum over the set of obstacles: permuting the slots or repeating an obstacle in
+    several of them (``repeat`` padding, a readout's duplicate slots) gives the same vector, so a
+    scene with 1 obstacle reads like a 3-obstacle scene whose other two are far away -- the
+    input a policy trained on 3 obstacles has seen. Size and shape enter through the distance.
+    ``c_max`` (m) caps what is far (also the value with no obstacle)."""
+
+    def __init__(self, in_key: str = "obstacles", c_max: float = 0.5):
+        from rmpl.rmp.collision import ControlPoints
+
+        super().__init__(in_keys=["q", in_key], out_keys=["obstacle_clearance"])
+        self.c_max = float(c_max)
+        self.points = ControlPoints()
+        joint = self.points.joint
+        self.groups = [np.flatnonzero(np.isin(joint, js) & sel(self.points))
+                       for js, sel in CLEARANCE_GROUPS]  # fmt: skip
+
+    @property
+    def width(self) -> int:
+        return 4 * len(self.groups)
+
+    def features(self, q: np.ndarray, obstacles: np.ndarray) -> np.ndarray:
+        """(7,), (M * F,) -> (4 G,) float64 (class docstring)."""
+        from rmpl.rmp.collision import obstacle_distance
+
+        out = np.zeros((len(self.groups), 4))
+        out[:, 0] = self.c_max
+        ob = obstacles.reshape(MAX_OBSTACLES, OBSTACLE_FEATURES)
+        ob = ob[ob[:, 0] > 0.5]
+        if len(ob):
+            d, n = obstacle_distance(self.points.positions(q), ob)
+            d = d - self.points.radius[:, None]
+            for i, g in enumerate(self.groups):
+                k, o = np.unravel_index(np.argmin(d[g]), d[g].shape)
+                if d[g][k, o] < self.c_max:
+                    out[i] = (d[g][k, o], *n[g][k, o])
+        return out.reshape(-1)
+
+    def _call(self, td: TensorDictBase) -> TensorDictBase:
+        q = td.get("q")
+        ob = td.get(self.in_keys[1])
+        qn = q.detach().cpu().double().numpy().reshape(-1, q.shape[-1])
+        on = ob.detach().cpu().double().numpy().reshape(-1, ob.shape[-1])
+        feats = np.stack([self.features(a, b) for a, b in zip(qn, on)])
+        feats = torch.as_tensor(feats, dtype=torch.float32, device=q.device)
+        td.set("obstacle_clearance", feats.reshape(*q.shape[:-1], self.width))
+        return td
+
+    def _reset(self, td, td_reset):
+        return self._call(td_reset)
+
+    def transform_observation_spec(self, spec: Composite) -> Composite:
+        spec["obstacle_clearance"] = Unbounded(
+            (self.width,), dtype=torch.float32, device=spec.device
         )
         return spec
 
@@ -247,7 +342,9 @@ def observation_transforms(
     if not actor_latent and (kind != "vision" or readout is None):
         raise UsageError("obs.actor_latent=false needs obs.kind=vision with obs.readout=true")
     if obstacle_features != "full" and kind != "state":
-        raise UsageError("obs.obstacle_features=position needs obs.kind=state")
+        raise UsageError(f"obs.obstacle_features={obstacle_features} needs obs.kind=state")
+    if obstacle_features == "clearance" and obstacle_velocity:
+        raise UsageError("obs.obstacle_features=clearance does not carry obs.obstacle_velocity")
     if kind == "state" and critic == "privileged" and obstacle_features != "full":
         # the actor reads positions only, the critic the whole state (as for images)
         own = observation_transforms(
@@ -283,9 +380,14 @@ def observation_transforms(
         if obstacle_features == "position":
             pre.append(ObstaclePositionsOnly(ob_key))
             keys[keys.index(ob_key)] = ob_key = "obstacles_pos_only"
+        if obstacle_features == "clearance":
+            pre.append(ClearanceFeatures(ob_key))
+            keys[keys.index(ob_key)] = "obstacle_clearance"
         if relative:
             pre.append(RelativeFeatures(ob_key))
-            keys += ["goal_rel", "obstacles_rel"]
+            keys += (
+                ["goal_rel"] if obstacle_features == "clearance" else ["goal_rel", "obstacles_rel"]
+            )
         if obstacle_velocity:
             keys.append("obstacles_vel_padded" if repeat else "obstacles_vel")
         return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]

@@ -231,3 +231,15 @@ def test_path_values_with_commas_and_equals_are_quoted():
     assert quote_paths(["checkpoint=it's=1/c.pt"]) == ['checkpoint="it\'s=1/c.pt"']
     # not a sweep: one job, no -m
     assert "-m" not in expand_ranges(quote_paths([run]))
+
+
+def test_multi_clearance_state_changes_only_the_actor_input_of_b_state():
+    """rpl_multi_clearance_state is rpl_multi_state with the actor on the clearance features and
+    the critic on the state the baseline's actor and critic read (nothing else changes)."""
+    b = _compose("experiment=rpl_multi_state")
+    c = _compose("experiment=rpl_multi_clearance_state")
+    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
+        assert b[group] == c[group], group
+    assert {k for k in b.obs if b.obs[k] != c.obs[k]} == {"obstacle_features", "critic"}
+    assert c.obs.obstacle_features == "clearance" and c.obs.critic == "privileged"
+    assert c.obs.obstacle_padding == b.obs.obstacle_padding == "repeat"

@@ -1,5 +1,6 @@
 """Policy observations (rmpl.obs): obstacle-slot padding."""
 
+import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
@@ -118,7 +119,9 @@ def test_positions_only_hides_size_and_shape_from_the_actor_and_not_from_the_cri
         "critic_observation"
         not in make_stack(task, obstacle_features="position", **kw).observation_spec.keys()
     )
-    with pytest.raises(UsageError, match="obs.obstacle_features='size'; allowed: full, position"):
+    with pytest.raises(
+        UsageError, match="obs.obstacle_features=.size.; allowed: full, position, clearance"
+    ):
         observation_transforms("state", True, obstacle_features="size")
     with pytest.raises(UsageError, match="obs.obstacle_features=position needs obs.kind=state"):
         observation_transforms("vision", False, obstacle_features="position")
@@ -182,3 +185,86 @@ def test_a_state_run_with_positions_only_trains_its_critic_on_the_whole_state(tm
     assert tr.critic_key == "critic_observation"
     td = tr.env.reset()
     assert not td["observation"].equal(td["critic_observation"])  # the actor lacks the sizes
+
+
+def _box_surface(c, h, n=41):
+    """Points on the faces of the box (c, h): an n x n grid on each of the 6 faces."""
+    u = np.linspace(-1.0, 1.0, n)
+    a, b = np.meshgrid(u, u)
+    pts = []
+    for axis in range(3):
+        o = [i for i in range(3) if i != axis]
+        for side in (-1.0, 1.0):
+            p = np.zeros((n * n, 3))
+            p[:, axis] = side
+            p[:, o[0]], p[:, o[1]] = a.ravel(), b.ravel()
+            pts.append(c + p * h)
+    return np.concatenate(pts)
+
+
+def test_clearance_is_a_set_function_of_the_obstacles_and_matches_brute_force_distances():
+    """obs.obstacle_features=clearance: the same vector for any order or repetition of the
+    obstacles, c_max and zero normals with none, and per group the smallest sphere-to-surface
+    distance, checked against points sampled on the obstacles' surfaces."""
+    from rmpl.obs import ClearanceFeatures
+    from rmpl.rmp.collision import ControlPoints
+
+    clr = ClearanceFeatures(c_max=0.5)
+    q = np.array([0.0, -0.3, 0.0, -2.2, 0.0, 2.0, 0.8])
+    p = ControlPoints().positions(q)
+    tcp = p[-1]  # a finger sphere: put obstacles near the hand so that the cap does not bind
+    box = [1, *(tcp + [0.12, 0.0, -0.05]), 0.05, 0.04, 0.06, 1, 0, 0]
+    ball = [1, *(tcp + [-0.05, 0.14, 0.0]), 0.045, 0.045, 0.045, 0, 1, 0]
+    f = lambda *rows: clr.features(q, _slots(*rows).double().numpy())  # noqa: E731
+    one = f(box)
+    assert np.allclose(f(box, box, box), one) and np.allclose(f(None, box), one)
+    two = f(box, ball)
+    assert np.allclose(f(ball, box), two) and np.allclose(f(ball, box, ball), two)
+    assert not np.allclose(one, two)  # the ball is closer to some group than the box
+    none = f().reshape(-1, 4)
+    assert np.allclose(none[:, 0], 0.5) and not none[:, 1:].any()
+    # brute force: per group, min over its spheres and the sampled surfaces of |p - s| - r
+    surf = {
+        "box": _box_surface(np.array(box[1:4]), np.array(box[4:7])),
+        "ball": np.array(ball[1:4]) + 0.045 * _unit_sphere(4000),
+    }
+    r = ControlPoints().radius
+    for i, g in enumerate(clr.groups):
+        d = min(
+            (np.linalg.norm(p[g][:, None] - s[None], axis=-1) - r[g][:, None]).min()
+            for s in surf.values()
+        )
+        c = two.reshape(-1, 4)[i]
+        if d < 0.5:
+            assert abs(c[0] - d) < 3e-3, (i, c[0], d)
+            assert abs(np.linalg.norm(c[1:]) - 1.0) < 1e-6
+        else:
+            assert c[0] == 0.5
+
+
+def _unit_sphere(n):
+    v = np.random.default_rng(0).normal(size=(n, 3))
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def test_clearance_observation_is_the_same_under_either_padding():
+    """The actor's clearance observation does not depend on how empty slots are padded (it reads
+    the set); the privileged critic keeps the full, padded state."""
+    task = TaskConfig(num_obstacles=1, pixels=False)
+    kw = dict(rmp={"baseline": True}, obs_kind="state", relative=True, seed=3)
+    kw.update(obstacle_features="clearance", critic="privileged")
+    zeros, rep = make_stack(task, **kw), make_stack(task, obstacle_padding="repeat", **kw)
+    tz, tr = zeros.reset(), rep.reset()
+    assert tz["observation"].shape == (20 + 3 + 24 + 3,)
+    assert torch.equal(tz["observation"], tr["observation"])
+    assert not torch.equal(tz["critic_observation"], tr["critic_observation"])
+    act = torch.zeros(7)
+    for _ in range(3):
+        tz = zeros.step(tz.set("action", act))["next"]
+        tr = rep.step(tr.set("action", act))["next"]
+        assert torch.equal(tz["observation"], tr["observation"])
+    check_env_specs(rep)
+    with pytest.raises(UsageError, match="obs.obstacle_features=clearance needs obs.kind=state"):
+        observation_transforms("vision", False, obstacle_features="clearance")
+    with pytest.raises(UsageError, match="does not carry obs.obstacle_velocity"):
+        observation_transforms("state", True, obstacle_velocity=True, obstacle_features="clearance")

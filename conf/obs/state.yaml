@@ -7,7 +7,8 @@ obstacle_padding: zeros # empty obstacle slots: zeros (as the env writes them) |
 obstacle_velocity: false  # append the obstacles' velocities (9) to the state (rpl_dynamic_state: true)
 critic: same           # the critic reads "observation" (privileged already; rmpl/obs.py); privileged:
                        # the whole state, when obstacle_features hides part of it from the actor
-obstacle_features: full  # full | position: the actor's obstacle slots without size and shape (a diagnostic)
+obstacle_features: full  # full | position: the actor's obstacle slots without size and shape (a diagnostic) |
+                         # clearance: the arm's clearance per link group in place of the slots (rmpl/obs.py)
 readout: false         # vision only (conf/obs/vision.yaml)
 readout_train: latent
 readout_noise: 0.0

@@ -387,6 +387,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 # part of the actor's input: always the training run's (off before it existed)
                 obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
                 obstacle_features=tcfg["obs"].get("obstacle_features", "full"),
+                clearance_radius=float(tcfg["obs"].get("clearance_radius", 0.06)),
                 actor_latent=bool(tcfg["obs"].get("actor_latent", True)),
                 obstacle_noise=noise,
                 vae=vae,

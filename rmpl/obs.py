@@ -15,6 +15,8 @@
 
     observation = [q, qd, x, xd, z]                                (20 + latent_dim)
     readout adds  goal_hat, obstacles_hat, goal_hat - x, obstacles_hat - x   (+6 +6 n)
+    obstacle_features=clearance (with readout) adds  goal_hat, goal_hat - x, clearance to
+    spheres at the readout's positions                                       (+6 +4 G)
     actor_latent=False (with readout) drops z: the image reaches the actor only through the
     readout's positions
 
@@ -312,6 +314,7 @@ def observation_transforms(
     readout_noise: float = 0.0,
     obstacle_features: str = "full",
     actor_latent: bool = True,
+    clearance_radius: float = 0.06,
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -321,7 +324,10 @@ def observation_transforms(
     :class:`rmpl.vision.readout.LatentReadout` whose positions and offsets join the observation
     (``readout_truth``: the simulator's positions in their place, moved per episode by
     ``readout_noise`` m per axis; a diagnostic, or the training input of
-    ``obs.readout_train=truth``)."""
+    ``obs.readout_train=truth``). ``obstacle_features="clearance"`` (state, or vision with a
+    readout): :class:`ClearanceFeatures` in place of the obstacle slots; with vision it is
+    measured to spheres of ``clearance_radius`` m at the readout's positions
+    (:class:`rmpl.vision.readout.PerceivedObstacles`, key ``"obstacles_seen"``)."""
     from rmpl.config import UsageError
 
     if obstacle_padding not in ("zeros", "repeat"):
@@ -341,8 +347,15 @@ def observation_transforms(
         )
     if not actor_latent and (kind != "vision" or readout is None):
         raise UsageError("obs.actor_latent=false needs obs.kind=vision with obs.readout=true")
-    if obstacle_features != "full" and kind != "state":
-        raise UsageError(f"obs.obstacle_features={obstacle_features} needs obs.kind=state")
+    if obstacle_features == "position" and kind != "state":
+        raise UsageError("obs.obstacle_features=position needs obs.kind=state")
+    if obstacle_features == "clearance" and not clearance_radius > 0:
+        raise UsageError(f"obs.clearance_radius={clearance_radius} must be > 0 (metres)")
+    if obstacle_features == "clearance" and kind == "vision" and readout is None:
+        raise UsageError(
+            "obs.obstacle_features=clearance with obs.kind=vision needs obs.readout=true "
+            "(the clearance is measured to the readout's positions)"
+        )
     if obstacle_features == "clearance" and obstacle_velocity:
         raise UsageError("obs.obstacle_features=clearance does not carry obs.obstacle_velocity")
     if kind == "state" and critic == "privileged" and obstacle_features != "full":
@@ -359,7 +372,8 @@ def observation_transforms(
         own = observation_transforms(
             kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
             readout_truth=readout_truth, readout_noise=readout_noise, noise_seed=noise_seed,
-            actor_latent=actor_latent,
+            actor_latent=actor_latent, obstacle_features=obstacle_features,
+            clearance_radius=clearance_radius,
         )  # fmt: skip
         # the critic's state carries the relative features whatever ``relative`` says (for vision
         # it has no meaning): they were the better state input (docs/learning.md)
@@ -401,6 +415,16 @@ def observation_transforms(
                     readout, truth=readout_truth, noise=readout_noise, seed=noise_seed
                 )
             ]
-            keys += list(LatentReadoutTransform.OUT)
+            if obstacle_features == "clearance":
+                from rmpl.vision.readout import PerceivedObstacles
+
+                seen = "obstacles_seen"
+                pre += [
+                    PerceivedObstacles(readout.num_slots, clearance_radius, out_key=seen),
+                    ClearanceFeatures(seen),
+                ]
+                keys += ["goal_hat", "goal_hat_rel", "obstacle_clearance"]
+            else:
+                keys += list(LatentReadoutTransform.OUT)
         return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
     raise ValueError(f"obs.kind={kind!r}; allowed: state, vision")

@@ -110,12 +110,15 @@ def make_stack(
     obstacle_features: str = "full",
     actor_latent: bool = True,
     perceived_radius: float | None = None,
+    clearance_radius: float = 0.06,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
     ``obstacle_padding``: how empty obstacle slots enter a state observation;
     ``obstacle_velocity``: whether it carries the obstacles' velocities; ``obstacle_features``
-    (state): ``position`` hides the obstacles' size and shape; ``critic="privileged"``
+    (state): ``position`` hides the obstacles' size and shape, ``clearance`` (state, or vision
+    with a readout: to spheres of ``clearance_radius`` m at its positions) replaces the slots by
+    the arm's clearance to the obstacle set (:class:`rmpl.obs.ClearanceFeatures`); ``critic="privileged"``
     (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic;
     ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
     Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
@@ -146,6 +149,7 @@ def make_stack(
         obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
         readout_truth=readout_truth, readout_noise=readout_noise,
         obstacle_features=obstacle_features, actor_latent=actor_latent,
+        clearance_radius=clearance_radius,
     )  # fmt: skip
     if perceived:
         from rmpl.vision.readout import PerceivedObstacles

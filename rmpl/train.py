@@ -331,6 +331,7 @@ class Trainer:
             obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
             critic=cfg.obs.get("critic", "same"),
             obstacle_features=cfg.obs.get("obstacle_features", "full"),
+            clearance_radius=float(cfg.obs.get("clearance_radius", 0.06)),
             actor_latent=bool(cfg.obs.get("actor_latent", True)),
             vae=self.vae,
             readout=self.readout,

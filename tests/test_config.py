@@ -243,3 +243,12 @@ def test_multi_clearance_state_changes_only_the_actor_input_of_b_state():
     assert {k for k in b.obs if b.obs[k] != c.obs[k]} == {"obstacle_features", "critic"}
     assert c.obs.obstacle_features == "clearance" and c.obs.critic == "privileged"
     assert c.obs.obstacle_padding == b.obs.obstacle_padding == "repeat"
+
+
+def test_multi_readout_truth_clearance_changes_only_the_actor_input_of_b_images():
+    b = _compose("experiment=rpl_multi_readout_truth")
+    c = _compose("experiment=rpl_multi_readout_truth_clearance")
+    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
+        assert b[group] == c[group], group
+    assert {k for k in b.obs if b.obs[k] != c.obs[k]} == {"obstacle_features"}
+    assert c.obs.obstacle_features == "clearance" and c.obs.clearance_radius == 0.06

@@ -264,7 +264,7 @@ def test_clearance_observation_is_the_same_under_either_padding():
         tr = rep.step(tr.set("action", act))["next"]
         assert torch.equal(tz["observation"], tr["observation"])
     check_env_specs(rep)
-    with pytest.raises(UsageError, match="obs.obstacle_features=clearance needs obs.kind=state"):
+    with pytest.raises(UsageError, match="clearance with obs.kind=vision needs obs.readout=true"):
         observation_transforms("vision", False, obstacle_features="clearance")
     with pytest.raises(UsageError, match="does not carry obs.obstacle_velocity"):
         observation_transforms("state", True, obstacle_velocity=True, obstacle_features="clearance")

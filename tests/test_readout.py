@@ -450,3 +450,45 @@ def test_perceived_obstacles_feed_the_collision_leaf(tmp_path):
                    readout=ro, perceived_radius=0.05)  # fmt: skip
     with pytest.raises(ValueError, match="perceived obstacles"):
         PerceivedObstacles(1, 0.0)
+
+
+def test_clearance_on_the_readout_measures_the_arm_to_spheres_at_its_positions():
+    """obs.obstacle_features=clearance with a readout: the actor's observation carries the goal
+    read off z, its offset from the hand, and the clearance to spheres of clearance_radius at
+    the readout's obstacle positions (not the slots); a larger radius means less clearance."""
+    from rmpl.env import TaskConfig
+    from rmpl.obs import ClearanceFeatures
+    from rmpl.stack import make_stack
+    from rmpl.vision.vae import BetaVAE
+
+    torch.manual_seed(0)
+    vae = BetaVAE(64, 16).eval()
+    z, goal, obst, mask, groups, _ = _synthetic(600, d=16)
+    ro = fit_readout(z, goal, obst, mask, (1, 2, 3), 3, groups)
+    task = TaskConfig(pixels=True, horizon=5, num_obstacles=2)
+    kw = dict(rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae, readout=ro)
+    env = make_stack(task, obstacle_features="clearance", clearance_radius=0.05, **kw)
+    assert env.observation_spec["observation"].shape[-1] == 20 + 16 + 3 + 3 + 24
+    td = env.rollout(3)
+    keys = sorted(["q", "qd", "ee_pos", "ee_vel", "z", "goal_hat", "goal_hat_rel",
+                   "obstacle_clearance"])  # fmt: skip
+    assert torch.equal(td["observation"], torch.cat([td[k] for k in keys], -1))
+    clr = ClearanceFeatures()
+    seen = td["obstacles_seen"].unflatten(-1, (3, 10))
+    assert torch.equal(seen[..., 1:4], td["obstacles_hat"].unflatten(-1, (3, 3)))
+    assert torch.all(seen[..., 4:7] == 0.05)
+    for i in range(3):
+        want = clr.features(td["q"][i].double().numpy(), td["obstacles_seen"][i].double().numpy())
+        assert np.allclose(td["obstacle_clearance"][i].numpy(), want, atol=1e-5)
+        true = clr.features(td["q"][i].double().numpy(), td["obstacles"][i].double().numpy())
+        assert not np.allclose(want, true, atol=1e-3)  # measured to the readout, not the truth
+    big = make_stack(task, obstacle_features="clearance", clearance_radius=0.08, **kw).rollout(1)
+    c_small = td["obstacle_clearance"][0].view(-1, 4)[:, 0]
+    c_big = big["obstacle_clearance"][0].view(-1, 4)[:, 0]
+    near = c_small < 0.45
+    assert near.any() and torch.allclose(c_big[near], c_small[near] - 0.03, atol=1e-5)
+    with pytest.raises(UsageError, match="obs.clearance_radius=0.0 must be > 0"):
+        make_stack(task, obstacle_features="clearance", clearance_radius=0.0, **kw)
+    with pytest.raises(UsageError, match="needs obs.readout=true"):
+        make_stack(task, obstacle_features="clearance",
+                   **{**kw, "readout": None})  # fmt: skip

@@ -13,4 +13,6 @@ critic: same           # same: the critic reads the actor's observation (the pap
                        # an asymmetric critic reading the privileged state (rmpl/obs.py; not the paper)
 obstacle_padding: zeros  # only for the privileged critic's state (conf/obs/state.yaml)
 obstacle_velocity: false
-obstacle_features: full  # state only (conf/obs/state.yaml)
+obstacle_features: full  # full | clearance (needs readout): the arm's clearance to spheres at the
+                         # readout's positions in place of its slots (rmpl/obs.py; not the paper)
+clearance_radius: 0.06   # m: those spheres' radius (the readout gives no size)

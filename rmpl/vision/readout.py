@@ -337,12 +337,12 @@ class PerceivedObstacles(Transform):
         obstacles_perceived_s = 0                                                    s >= n
     """
 
-    def __init__(self, num_slots: int, radius: float):
+    def __init__(self, num_slots: int, radius: float, out_key: str = "obstacles_perceived"):
         from rmpl.env.task import MAX_OBSTACLES
 
         if not 0 < num_slots <= MAX_OBSTACLES or not radius > 0:
             raise ValueError(f"perceived obstacles: {num_slots} slots of radius {radius} m")
-        super().__init__(in_keys=["obstacles_hat"], out_keys=["obstacles_perceived"])
+        super().__init__(in_keys=["obstacles_hat"], out_keys=[out_key])
         self.num_slots, self.radius = int(num_slots), float(radius)
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:
@@ -354,7 +354,7 @@ class PerceivedObstacles(Transform):
         out[..., : self.num_slots, 1:4] = pos
         out[..., : self.num_slots, 4:7] = self.radius
         out[..., : self.num_slots, 7 + SHAPES.index("sphere")] = 1.0
-        td.set("obstacles_perceived", out.flatten(-2))
+        td.set(self.out_keys[0], out.flatten(-2))
         return td
 
     def _reset(self, td, td_reset):
@@ -364,7 +364,7 @@ class PerceivedObstacles(Transform):
         from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
 
         size = MAX_OBSTACLES * OBSTACLE_FEATURES
-        spec["obstacles_perceived"] = Unbounded((size,), dtype=torch.float32, device=spec.device)
+        spec[self.out_keys[0]] = Unbounded((size,), dtype=torch.float32, device=spec.device)
         return spec
 
 

@@ -39,6 +39,7 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
 
 from rmpl.config import CONF_DIR, UsageError, flatten, hydra_app, to_container
+from rmpl.outcomes import RATES
 
 POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # env settings that change the rendered image: an image policy is evaluated with its training
@@ -46,7 +47,6 @@ POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 RENDER_KEYS = ("image_size", "shadows")
 # eval.readout: what a policy trained with obs.readout=true reads (rmpl.vision.readout)
 READOUTS = ("latent", "truth", "first", "truth_repeat", "truth_ordered", "padded")
-RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")
 
 
 class ConstantResidual(TensorDictModuleBase):
@@ -115,7 +115,8 @@ def padded_readout(state: dict, vae, readout):
     from rmpl.vision.readout import resolve_readout
 
     n = readout.num_slots
-    ro, _ = resolve_readout(state["vae"]["path"], vae, tuple(range(1, n + 1)), n, "ordered")
+    counts = tuple(range(1, n + 1))
+    ro, _ = resolve_readout(state["vae"]["path"], vae, counts, n, "ordered", "eval.readout=padded")
     return ro
 
 

@@ -40,8 +40,9 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import yaml  # noqa: E402
 
+from rmpl.outcomes import RATES  # noqa: E402  (eval.json keys)
+
 TERMS = ("r_collide", "r_goal", "r_dist", "r_ctrl")
-RATES = ("success_rate", "near_goal_rate", "failure_rate", "collision_rate")  # eval.json keys
 FIGURES = ("reward", "success", "reward_terms", "diagnostics")
 WINDOW = 20
 GRID = 200

@@ -347,6 +347,12 @@ def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
     with pytest.raises(UsageError, match=r"obs.readout=true: .*dataset: readout goal: .* too few"):
         resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1)
     assert not (tmp_path / "readout_n1_s1.pt").exists()  # nothing half-written
+    # the error names the setting that asked for the readout (eval.readout=padded refits one)
+    with pytest.raises(UsageError, match=r"^eval.readout=padded: .*dataset: readout goal"):
+        resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1, "ordered", "eval.readout=padded")
+    (tmp_path / "readout_n1_s1_ordered.pt").write_text("not a readout")
+    with pytest.raises(UsageError, match=r"^eval.readout=padded: .* cannot be read"):
+        resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1, "ordered", "eval.readout=padded")
 
 
 def test_the_error_split_is_a_per_scene_bias_plus_the_rest():

@@ -165,11 +165,17 @@ def readout_counts(num_obstacles: int, min_obstacles: int | None) -> tuple[int, 
 
 
 def resolve_readout(
-    vae_path: str, vae, counts: tuple[int, ...], num_slots: int, padding: str | None = None
+    vae_path: str,
+    vae,
+    counts: tuple[int, ...],
+    num_slots: int,
+    padding: str | None = None,
+    setting: str = "obs.readout=true",
 ) -> tuple:
     """(readout, info) for the VAE at ``vae_path``: ``readout_n{counts}_s{slots}[_{padding}].pt``
     beside it, fitted from the VAE's own collection (its folder's ``dataset/``, else
-    ``outputs/vae/data_*`` from the VAE's recorded settings) the first time it is asked for."""
+    ``outputs/vae/data_*`` from the VAE's recorded settings) the first time it is asked for.
+    ``setting`` names what asked for it in a usage error."""
     from rmpl.config import UsageError
     from rmpl.vision.cache import global_rng_kept
 
@@ -180,11 +186,11 @@ def resolve_readout(
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not path.exists():
             with global_rng_kept():  # a first fit must not change the run that asked for it
-                _fit_and_save(vae_path, vae, counts, num_slots, path, padding)
+                _fit_and_save(vae_path, vae, counts, num_slots, path, padding, setting)
     try:
         ro = LatentReadout.load(path)
     except ValueError as e:
-        raise UsageError(f"obs.readout=true: {e}; delete it to fit it again") from None
+        raise UsageError(f"{setting}: {e}; delete it to fit it again") from None
     print(f"[rmpl] latent readout {path}: held-out rms " + ", ".join(
         f"{k.split('/')[1]} {v * 100:.1f} cm" for k, v in ro.metrics.items() if k.startswith("rms_m/")
     ))  # fmt: skip
@@ -192,7 +198,13 @@ def resolve_readout(
 
 
 def _fit_and_save(
-    vae_path: str, vae, counts: tuple[int, ...], num_slots: int, path: Path, padding: str | None
+    vae_path: str,
+    vae,
+    counts: tuple[int, ...],
+    num_slots: int,
+    path: Path,
+    padding: str | None,
+    setting: str,
 ) -> None:
     """Fit the readout of :func:`resolve_readout` on the VAE's collection and save it to ``path``."""
     from rmpl.config import UsageError
@@ -210,7 +222,7 @@ def _fit_and_save(
         data_dir = vdir / "dataset"
     if data_dir is None or not data_dir.exists():
         raise UsageError(
-            f"obs.readout=true fits its readout on the VAE's collection, which is not "
+            f"{setting} fits its readout on the VAE's collection, which is not "
             f"here ({data_dir}); run python -m rmpl.pretrain with the run's env and "
             "vision settings"
         )
@@ -223,7 +235,7 @@ def _fit_and_save(
             counts, num_slots, scene_ids(data["goal_pos"]), padding=padding,
         )  # fmt: skip
     except ValueError as e:  # too few images for a slot: a collection too small
-        raise UsageError(f"obs.readout=true: {data_dir}: {e}") from None
+        raise UsageError(f"{setting}: {data_dir}: {e}") from None
     ro.save(path)
 
 

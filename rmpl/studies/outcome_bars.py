@@ -88,8 +88,8 @@ def figure(table: dict, out_dir: Path, target: float | None) -> list[Path]:
 
     labels = list(table)
     counts = sorted({int(n) for t in table.values() for n in t})
-    fig, axes = plt.subplots(1, len(counts), figsize=(2.2 + 1.1 * len(labels) * len(counts), 4.2),
-                             sharey=True, squeeze=False)  # fmt: skip
+    width = max(7.5, 2.2 + 1.1 * len(labels) * len(counts))  # room for the title with few bars
+    fig, axes = plt.subplots(1, len(counts), figsize=(width, 4.2), sharey=True, squeeze=False)
     x = np.arange(len(labels))
     for ax, n in zip(axes[0], counts):
         bottom = np.zeros(len(labels))

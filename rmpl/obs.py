@@ -245,9 +245,10 @@ class ClearanceFeatures(Transform):
             d, n = obstacle_distance(self.points.positions(q), ob)
             d = d - self.points.radius[:, None]
             for i, g in enumerate(self.groups):
-                k, o = np.unravel_index(np.argmin(d[g]), d[g].shape)
-                if d[g][k, o] < self.c_max:
-                    out[i] = (d[g][k, o], *n[g][k, o])
+                dg = d[g]
+                k, o = np.unravel_index(np.argmin(dg), dg.shape)
+                if dg[k, o] < self.c_max:
+                    out[i] = (dg[k, o], *n[g[k], o])
         return out.reshape(-1)
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:

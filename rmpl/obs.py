@@ -53,27 +53,12 @@ from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
 PROPRIO_KEYS = ["q", "qd", "ee_pos", "ee_vel"]
 
 
-def _all_points(points) -> np.ndarray:
-    return np.ones(len(points), dtype=bool)
-
-
-def _fingers(points) -> np.ndarray:
-    return points.offset[:, 2] > 0.17  # the finger spheres sit beyond the hand (z > 0.17 m)
-
-
-def _flange_hand(points) -> np.ndarray:
-    return ~_fingers(points)
-
-
-# link groups of :class:`ClearanceFeatures`: (joints, selector of the control points)
-CLEARANCE_GROUPS = (
-    ((3,), _all_points),
-    ((4,), _all_points),
-    ((5,), _all_points),
-    ((6,), _all_points),
-    ((7,), _flange_hand),
-    ((7,), _fingers),
-)
+def clearance_groups(points) -> list[np.ndarray]:
+    """Control-point indices of :class:`ClearanceFeatures`' link groups: links 3, 4, 5, 6, the
+    flange + hand, and the fingers (the spheres beyond the hand, z > 0.17 m in joint 7's frame)."""
+    finger = points.offset[:, 2] > 0.17
+    links = [np.flatnonzero(points.joint == j) for j in (3, 4, 5, 6)]
+    return links + [np.flatnonzero((points.joint == 7) & ~f) for f in (finger, ~finger)]
 
 
 def padding_sources(active: torch.Tensor) -> torch.Tensor:
@@ -206,7 +191,7 @@ class ClearanceFeatures(Transform):
     """``obstacle_clearance`` (4 G): the arm's clearance to the obstacle set, per link group
     (``obstacle_features=clearance``; not the paper's). With the control-point spheres
     ``(p_k(q), r_k)`` of :data:`rmpl.rmp.collision.CONTROL_POINTS` grouped by
-    :data:`CLEARANCE_GROUPS`, ``d_o`` the signed surface distance of present obstacle ``o`` and
+    :func:`clearance_groups`, ``d_o`` the signed surface distance of present obstacle ``o`` and
     ``n_o`` its unit normal (:func:`rmpl.rmp.collision.obstacle_distance`)::
 
         (k*, o*) = argmin_{k in g, o present} d_o(p_k) - r_k
@@ -225,9 +210,7 @@ class ClearanceFeatures(Transform):
         super().__init__(in_keys=["q", in_key], out_keys=["obstacle_clearance"])
         self.c_max = float(c_max)
         self.points = ControlPoints()
-        joint = self.points.joint
-        self.groups = [np.flatnonzero(np.isin(joint, js) & sel(self.points))
-                       for js, sel in CLEARANCE_GROUPS]  # fmt: skip
+        self.groups = clearance_groups(self.points)
 
     @property
     def width(self) -> int:

@@ -395,17 +395,14 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 readout=readout,
                 readout_truth=readout_src.startswith("truth"),
                 perceived_radius=radius if leaf == "readout" else None,
+                # first: hold the positions read at the first step; truth_repeat|ordered: empty
+                # slots read copies of present obstacles, not zeros
+                readout_hold=readout_src == "first",
+                readout_padding=readout_src.removeprefix("truth_")
+                if readout_src in ("truth_repeat", "truth_ordered")
+                else "zeros",
                 seed=seed,
             )
-            if readout_src in ("first", "truth_repeat", "truth_ordered"):
-                from rmpl.vision.readout import LatentReadoutTransform
-
-                for tr in env.transform:
-                    if isinstance(tr, LatentReadoutTransform):
-                        if readout_src == "first":  # hold the positions read at the first step
-                            tr.hold = True
-                        else:  # empty slots: copies of present obstacles, not zeros
-                            tr.padding = readout_src.removeprefix("truth_")
             if cfg.policy == "learned":
                 policy = build_actor(state, env, tcfg)
             elif cfg.policy == "heuristic":

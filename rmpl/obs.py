@@ -299,6 +299,8 @@ def observation_transforms(
     obstacle_features: str = "full",
     actor_latent: bool = True,
     clearance_radius: float = 0.06,
+    readout_hold: bool = False,
+    readout_padding: str = "zeros",
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -308,8 +310,10 @@ def observation_transforms(
     :class:`rmpl.vision.readout.LatentReadout` whose positions and offsets join the observation
     (``readout_truth``: the simulator's positions in their place, moved per episode by
     ``readout_noise`` m per axis; a diagnostic, or the training input of
-    ``obs.readout_train=truth``). ``obstacle_features="clearance"`` (state, or vision with a
-    readout): :class:`ClearanceFeatures` in place of the obstacle slots; with vision it is
+    ``obs.readout_train=truth``; ``readout_hold`` and ``readout_padding``: the transform's
+    ``hold`` and ``padding``, ``eval.readout=first|truth_repeat|truth_ordered``).
+    ``obstacle_features="clearance"`` (state, or vision with a readout):
+    :class:`ClearanceFeatures` in place of the obstacle slots; with vision it is
     measured to spheres of ``clearance_radius`` m at the readout's positions
     (:class:`rmpl.vision.readout.PerceivedObstacles`, key ``"obstacles_seen"``)."""
     from rmpl.config import UsageError
@@ -396,7 +400,12 @@ def observation_transforms(
 
             pre = [
                 LatentReadoutTransform(
-                    readout, truth=readout_truth, noise=readout_noise, seed=noise_seed
+                    readout,
+                    truth=readout_truth,
+                    noise=readout_noise,
+                    seed=noise_seed,
+                    hold=readout_hold,
+                    padding=readout_padding,
                 )
             ]
             if obstacle_features == "clearance":

@@ -111,6 +111,8 @@ def make_stack(
     actor_latent: bool = True,
     perceived_radius: float | None = None,
     clearance_radius: float = 0.06,
+    readout_hold: bool = False,
+    readout_padding: str = "zeros",
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -124,8 +126,9 @@ def make_stack(
     Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
     positions read off z join the observation (``actor_latent=False``: in place of z)
     (:mod:`rmpl.vision.readout`; ``readout_truth``:
-    the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis)
-    (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with ``rmp["collision"]`` and a
+    the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis;
+    ``readout_hold``, ``readout_padding``: :class:`rmpl.vision.readout.LatentReadoutTransform`'s
+    ``hold`` and ``padding``) (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with ``rmp["collision"]`` and a
     readout): the collision leaf avoids spheres of that radius at the readout's positions
     (:class:`rmpl.vision.readout.PerceivedObstacles`) instead of the simulator's obstacles."""
     from rmpl.rmp.transform import RMPflowTransform
@@ -149,7 +152,8 @@ def make_stack(
         obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
         readout_truth=readout_truth, readout_noise=readout_noise,
         obstacle_features=obstacle_features, actor_latent=actor_latent,
-        clearance_radius=clearance_radius,
+        clearance_radius=clearance_radius, readout_hold=readout_hold,
+        readout_padding=readout_padding,
     )  # fmt: skip
     if perceived:
         from rmpl.vision.readout import PerceivedObstacles

@@ -144,18 +144,25 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
         td["obstacles_hat"], td["obstacles"][..., 1:4]
     )  # slot 0: [active, x, y, z, ...]
     assert torch.allclose(td["obstacles_hat_rel"], td["obstacles"][..., 1:4] - td["ee_pos"])
-    assert isinstance(env.transform[-2], LatentReadoutTransform)
+    # eval.readout=truth_ordered reaches the transform through make_stack
+    ordered = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False,
+                         vae=vae, readout=ro, readout_truth=True, readout_padding="ordered")  # fmt: skip
+    assert ordered.transform[-2].padding == "ordered" and true_env.transform[-2].padding == "zeros"
+    assert torch.equal(ordered.rollout(2)["obstacles_hat"], td["obstacles"][..., 1:4])
+    ordered.close()
+    assert isinstance(env.transform[-2], LatentReadoutTransform) and not env.transform[-2].hold
     # eval.readout=first: the positions read at the reset, held; the offsets follow the hand
-    env.transform[-2].hold = True
-    td = env.rollout(4)
+    held = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
+                      readout=ro, readout_hold=True)  # fmt: skip
+    td = held.rollout(4)
     g0, o0 = ro(td["z"][0])
     assert torch.allclose(td["goal_hat"], g0.expand_as(td["goal_hat"]))
     assert torch.allclose(td["obstacles_hat"], o0.expand_as(td["obstacles_hat"]))
     assert torch.allclose(td["goal_hat_rel"], g0 - td["ee_pos"])
     assert not torch.allclose(td["z"][0], td["z"][-1])  # z moved on; the held readout did not
-    td2 = env.rollout(2)  # a new episode reads anew
+    td2 = held.rollout(2)  # a new episode reads anew
     assert torch.allclose(td2["goal_hat"][0], ro(td2["z"][0])[0])
-    env.transform[-2].hold = False
+    held.close()
     with pytest.raises(ValueError, match="truth=True reads no z"):
         LatentReadoutTransform(ro, truth=True, hold=True)
     with pytest.raises(ValueError, match="needs truth=True"):

@@ -399,7 +399,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 # slots read copies of present obstacles, not zeros
                 readout_hold=readout_src == "first",
                 readout_padding=readout_src.removeprefix("truth_")
-                if readout_src in ("truth_repeat", "truth_ordered")
+                if readout_src.startswith("truth_")
                 else "zeros",
                 seed=seed,
             )

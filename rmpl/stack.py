@@ -128,8 +128,8 @@ def make_stack(
     (:mod:`rmpl.vision.readout`; ``readout_truth``:
     the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis;
     ``readout_hold``, ``readout_padding``: :class:`rmpl.vision.readout.LatentReadoutTransform`'s
-    ``hold`` and ``padding``) (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with ``rmp["collision"]`` and a
-    readout): the collision leaf avoids spheres of that radius at the readout's positions
+    ``hold`` and ``padding``) (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with
+    ``rmp["collision"]`` and a readout): the collision leaf avoids spheres of that radius at the readout's positions
     (:class:`rmpl.vision.readout.PerceivedObstacles`) instead of the simulator's obstacles."""
     from rmpl.rmp.transform import RMPflowTransform
 

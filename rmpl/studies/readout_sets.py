@@ -1,0 +1,226 @@
+"""``python -m rmpl.studies.readout_sets VAE_DIR [--mlp-steps 15000] [--cnn-epochs 10]``: how
+close to the obstacle *set* can positions read from a VAE's latent, from its encoder, or from
+the image itself get?
+
+The clearance policies (``obs.obstacle_features=clearance``) read the arm's distance to spheres
+at the readout's positions, a minimum over the set, so what matters is the set error, not which
+slot holds which obstacle. For a prediction ``P = {p_k}`` (K slots) and the present obstacles
+``O = {o_i}`` of an image::
+
+    miss_i    = min_k ||o_i - p_k||     an obstacle no slot is near (the clearance misses it)
+    phantom_k = min_i ||p_k - o_i||     a slot no obstacle is near (the clearance avoids air)
+
+and the set loss (a squared Chamfer distance) is ``mean_i miss_i^2 + mean_k phantom_k^2``.
+
+Four maps, each fitted on the 80/20 split by scene that :func:`rmpl.vision.readout.fit_readout`
+scores on, scored on the held-out scenes, per obstacle count:
+
+    padded linear   ridge on [z, 1] to the ordered padded labels: ``eval.readout=padded``'s
+                    readout (refitted on the training scenes)
+    set mlp z       z -> 256 -> 256 -> 3K (ReLU), trained on the set loss
+    set mlp enc     the same on the frozen encoder's last features (before ``fc_mu``) and z
+    set cnn image   the encoder's conv architecture, trained from scratch on the pixels with the
+                    set loss (+ 256 -> 3K): what the 64 px image holds without the VAE's bottleneck
+
+If the CNN places the obstacles much better than every map of z, the lever for B with images is
+the encoder, not the readout. Prints a table (cm: miss rms, miss 90th percentile, phantom rms).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+from torch import nn
+
+
+def set_errors(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor):
+    """(miss (N, M), phantom (N, K)) of the module docstring for ``pred`` (N, K, 3), ``obstacles``
+    (N, M, 3) and ``mask`` (N, M); ``miss`` is NaN at absent obstacles. Rows need >= 1 obstacle."""
+    d = torch.cdist(obstacles.to(pred), pred)  # (N, M, K)
+    miss = torch.where(mask, d.min(2).values, torch.nan)
+    phantom = torch.where(mask[:, :, None], d, torch.inf).min(1).values
+    return miss, phantom
+
+
+def set_loss(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean over the batch of mean_i miss_i^2 + mean_k phantom_k^2 (differentiable)."""
+    d2 = (obstacles.to(pred)[:, :, None] - pred[:, None]).square().sum(-1)  # (N, M, K)
+    m = mask.to(pred)
+    miss = (d2.min(2).values * m).sum(1) / m.sum(1).clamp_min(1)
+    phantom = torch.where(mask[:, :, None], d2, torch.inf).min(1).values.mean(1)
+    return (miss + phantom).mean()
+
+
+def summarise(miss: torch.Tensor, phantom: torch.Tensor, mask: torch.Tensor, rows: torch.Tensor):
+    """{count: (miss rms cm, miss p90 cm, phantom rms cm, images)} over ``rows``."""
+    n_ob = mask.sum(1)
+    out = {}
+    for c in sorted(set(n_ob[rows].tolist())):
+        r = rows & (n_ob == c)
+        m = miss[r][mask[r]]
+        out[int(c)] = (
+            100 * float(m.square().mean().sqrt()),
+            100 * float(m.quantile(0.9)),
+            100 * float(phantom[r].square().mean().sqrt()),
+            int(r.sum()),
+        )
+    return out
+
+
+class SetHead(nn.Module):
+    """``trunk`` (features, flattened) -> 256 -> ``3 * slots`` positions, de-standardised with the
+    training obstacles' mean and std per axis."""
+
+    def __init__(self, trunk: nn.Module, feat: int, slots: int, mean, std):
+        super().__init__()
+        self.trunk, self.slots = trunk, slots
+        self.head = nn.Sequential(nn.Linear(feat, 256), nn.ReLU(), nn.Linear(256, 3 * slots))
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.trunk(x)).view(-1, self.slots, 3) * self.std + self.mean
+
+
+def fit_set(
+    net: SetHead,
+    inputs,
+    obstacles: torch.Tensor,
+    mask: torch.Tensor,
+    train: torch.Tensor,
+    steps: int,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    seed: int = 0,
+    desc: str = "fit",
+) -> torch.Tensor:
+    """Adam (cosine decay) on :func:`set_loss` over minibatches of the ``train`` rows;
+    ``inputs(idx)`` returns the network's input for rows ``idx``. Returns the predictions
+    (N, K, 3) of every row, the net in eval mode."""
+    from tqdm import tqdm
+
+    g = torch.Generator().manual_seed(seed)
+    idx = train.nonzero().squeeze(1)
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-5)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(steps, 1))
+    net.train()
+    bar = tqdm(range(steps), desc=desc, file=sys.stderr, mininterval=5.0, disable=steps < 200)
+    for _ in bar:
+        b = idx[torch.randint(len(idx), (min(batch_size, len(idx)),), generator=g)]
+        loss = set_loss(net(inputs(b)), obstacles[b], mask[b])
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        bar.set_postfix(rms_cm=f"{100 * loss.item() ** 0.5:.1f}", refresh=False)
+    net.eval()
+    with torch.no_grad():
+        rows = torch.arange(len(obstacles))
+        return torch.cat([net(inputs(rows[i : i + 512])) for i in range(0, len(rows), 512)])
+
+
+def mlp_trunk(x: torch.Tensor, train: torch.Tensor) -> tuple[nn.Module, torch.Tensor]:
+    """(Linear-ReLU trunk of width 256, the standardised inputs) for features ``x`` (N, F)."""
+    mu, sd = x[train].mean(0), x[train].std(0).clamp_min(1e-6)
+    trunk = nn.Sequential(nn.Linear(x.shape[1], 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU())
+    return trunk, ((x - mu) / sd).float()
+
+
+@torch.no_grad()
+def encoder_features(vae, pixels: torch.Tensor, batch_size: int = 500) -> torch.Tensor:
+    """The frozen encoder's flattened last features (N, C h w), the VAE in eval mode."""
+    from rmpl.vision.vae import to_float_image
+
+    vae.eval()
+    return torch.cat(
+        [
+            vae.encoder(to_float_image(pixels[i : i + batch_size]))
+            for i in range(0, len(pixels), batch_size)
+        ]
+    )
+
+
+def compare(
+    z, feats, pixels, obstacles, mask, held, *, mlp_steps: int, cnn_epochs: int, image_size: int
+):
+    """{model: summarise(...) on the held-out rows} for the four maps of the module docstring."""
+    from rmpl.vision.probe import ridge_fit, ridge_predict
+    from rmpl.vision.readout import padded_labels
+    from rmpl.vision.vae import BetaVAE, to_float_image
+
+    obstacles = obstacles.float()
+    train = ~held
+    slots = obstacles.shape[1]
+    mean, std = obstacles[mask].mean(0), obstacles[mask].std(0)
+    out = {}
+    lab = padded_labels(obstacles, mask, "ordered").flatten(1)
+    w = ridge_fit(z[train], lab[train])
+    out["padded linear (z)"] = ridge_predict(w, z).float().view(-1, slots, 3)
+    for name, x in (("set mlp (z)", z), ("set mlp (encoder + z)", torch.cat([feats, z], 1))):
+        if mlp_steps > 0:
+            trunk, u = mlp_trunk(x.double(), train)
+            net = SetHead(trunk, 256, slots, mean, std)
+            out[name] = fit_set(
+                net, lambda b, u=u: u[b], obstacles, mask, train, mlp_steps, desc=name
+            )
+    if cnn_epochs > 0:
+        with torch.random.fork_rng():
+            torch.manual_seed(0)
+            fresh = BetaVAE(image_size, 1)  # the architecture only: fresh weights
+            net = SetHead(fresh.encoder, fresh.fc_mu[0].in_features, slots, mean, std)
+        steps = cnn_epochs * int(train.sum()) // 128
+        out["set cnn (image)"] = fit_set(
+            net, lambda b: to_float_image(pixels[b]), obstacles, mask, train, steps, 128,
+            desc="set cnn (image)",
+        )  # fmt: skip
+    return {k: summarise(*set_errors(p, obstacles, mask), mask, held) for k, p in out.items()}
+
+
+def main(argv: list[str] | None = None) -> None:
+    from rmpl.vision.probe import encode_dataset
+    from rmpl.vision.readout import vae_and_collection
+    from rmpl.vision.train_vae import scene_ids
+
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("vae_dir", type=Path)
+    p.add_argument("--mlp-steps", type=int, default=15000, help="set-MLP updates (0: none)")
+    p.add_argument("--cnn-epochs", type=int, default=10, help="set-CNN epochs (0: none)")
+    p.add_argument("--images", type=int, default=None, help="the collection's first N images")
+    a = p.parse_args(argv)
+    for flag, v in (("--mlp-steps", a.mlp_steps), ("--cnn-epochs", a.cnn_epochs)):
+        if v < 0:
+            print(f"error: {flag} must be >= 0, got {v}", file=sys.stderr)
+            raise SystemExit(2)
+    vae, data, data_dir = vae_and_collection(a.vae_dir)
+    n = len(data["goal_pos"]) if a.images is None else min(a.images, len(data["goal_pos"]))
+    pixels = data["pixels"][:n].clone()
+    mask = data["obstacle_mask"][:n].bool()
+    keep = mask.any(1)
+    pixels, mask = pixels[keep], mask[keep]
+    obstacles = data["obstacles_pos"][:n][keep].float()
+    groups = scene_ids(data["goal_pos"][:n][keep])
+    scenes = torch.unique(groups)  # fit_readout's split: 20% of the scenes held out, seed 0
+    perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
+    held = torch.isin(groups, perm[: int(len(perm) * 0.2)])
+    z, _ = encode_dataset(vae, pixels)
+    feats = encoder_features(vae, pixels)
+    res = compare(
+        z.double(), feats.double(), pixels, obstacles, mask, held,
+        mlp_steps=a.mlp_steps, cnn_epochs=a.cnn_epochs, image_size=vae.image_size,
+    )  # fmt: skip
+    print(f"{a.vae_dir} on {data_dir}: {len(z)} images, {int(held.sum())} on held-out scenes")
+    print("set errors on the held-out scenes, cm: miss rms / miss p90 / phantom rms")
+    counts = sorted(next(iter(res.values())))
+    print(f"{'map':<24}" + "".join(f"{f'{c} obstacle(s)':>22}" for c in counts))
+    for name, per in res.items():
+        print(
+            f"{name:<24}"
+            + "".join(f"{' / '.join(f'{v:.1f}' for v in per[c][:3]):>22}" for c in counts)
+        )
+
+
+if __name__ == "__main__":
+    main()

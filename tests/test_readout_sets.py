@@ -21,7 +21,7 @@ def test_set_errors_measure_misses_and_phantoms():
     miss, phantom = set_errors(pred, ob, mask)
     # obstacle 0: nearest slot 0.3 away; obstacle 1: slot 0, sqrt(1 + 0.09) (slot 1: sqrt(1.16))
     assert torch.allclose(miss[0, :2], torch.tensor([0.3, 1.09**0.5]))
-    assert torch.isnan(miss[0, 2])
+    assert torch.isinf(miss[0, 2])
     # slot 2 at x = 3 is 2 from obstacle 1; the absent obstacle at (5, 5, 5) does not count
     assert torch.allclose(phantom[0], torch.tensor([0.3, 0.4, 2.0]))
 
@@ -32,7 +32,9 @@ def test_set_loss_is_the_mean_squared_set_errors_and_ignores_slot_order():
     mask = torch.rand(40, 3, generator=g) < 0.6
     mask[:, 0] = True
     miss, phantom = set_errors(pred, ob, mask)
-    want = (torch.nan_to_num(miss).square().sum(1) / mask.sum(1) + phantom.square().mean(1)).mean()
+    want = (
+        torch.where(mask, miss, 0).square().sum(1) / mask.sum(1) + phantom.square().mean(1)
+    ).mean()
     assert torch.allclose(set_loss(pred, ob, mask), want, atol=1e-5)
     perm = torch.tensor([2, 0, 1])
     assert torch.allclose(set_loss(pred[:, perm], ob, mask), want, atol=1e-5)

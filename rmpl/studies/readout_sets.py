@@ -38,10 +38,11 @@ from torch import nn
 
 def set_errors(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor):
     """(miss (N, M), phantom (N, K)) of the module docstring for ``pred`` (N, K, 3), ``obstacles``
-    (N, M, 3) and ``mask`` (N, M); ``miss`` is NaN at absent obstacles. Rows need >= 1 obstacle."""
-    d = torch.cdist(obstacles.to(pred), pred)  # (N, M, K)
-    miss = torch.where(mask, d.min(2).values, torch.nan)
-    phantom = torch.where(mask[:, :, None], d, torch.inf).min(1).values
+    (N, M, 3) and ``mask`` (N, M) (:func:`rmpl.studies.readout_slots.slot_distances`); ``miss``
+    is inf at absent obstacles. Rows need >= 1 obstacle."""
+    from rmpl.studies.readout_slots import slot_distances
+
+    phantom, miss = slot_distances(pred, obstacles.to(pred), mask)
     return miss, phantom
 
 

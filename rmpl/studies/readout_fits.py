@@ -72,7 +72,7 @@ def compare(u: torch.Tensor, y: torch.Tensor, held: torch.Tensor, epochs: int) -
 
 def main(argv: list[str] | None = None) -> None:
     from rmpl.vision.probe import encode_dataset
-    from rmpl.vision.readout import vae_and_collection
+    from rmpl.vision.readout import held_out_scenes, vae_and_collection
     from rmpl.vision.train_vae import scene_ids
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -83,9 +83,7 @@ def main(argv: list[str] | None = None) -> None:
     z, _ = encode_dataset(vae, data["pixels"])
     z = z.double()
     groups = scene_ids(data["goal_pos"])
-    scenes = torch.unique(groups)  # fit_readout's split: 20% of the scenes held out, seed 0
-    perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
-    held = torch.isin(groups, perm[: int(len(perm) * 0.2)])
+    held = held_out_scenes(groups)  # fit_readout's split
     u = (z - z[~held].mean(0)) / z[~held].std(0)
     mask = data["obstacle_mask"].bool()
     single = (mask.sum(1) == 1) & mask[:, 0]

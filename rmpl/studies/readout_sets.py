@@ -182,7 +182,7 @@ def compare(
 
 def main(argv: list[str] | None = None) -> None:
     from rmpl.vision.probe import encode_dataset
-    from rmpl.vision.readout import vae_and_collection
+    from rmpl.vision.readout import held_out_scenes, vae_and_collection
     from rmpl.vision.train_vae import scene_ids
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -203,9 +203,7 @@ def main(argv: list[str] | None = None) -> None:
     pixels, mask = pixels[keep], mask[keep]
     obstacles = data["obstacles_pos"][:n][keep].float()
     groups = scene_ids(data["goal_pos"][:n][keep])
-    scenes = torch.unique(groups)  # fit_readout's split: 20% of the scenes held out, seed 0
-    perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
-    held = torch.isin(groups, perm[: int(len(perm) * 0.2)])
+    held = held_out_scenes(groups)  # fit_readout's split
     z, _ = encode_dataset(vae, pixels)
     feats = encoder_features(vae, pixels)
     res = compare(

@@ -85,7 +85,7 @@ def report(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor, titl
 def main(argv: list[str] | None = None) -> None:
     from rmpl.studies.readout_fits import quadratic
     from rmpl.vision.probe import encode_dataset
-    from rmpl.vision.readout import LatentReadout, vae_and_collection
+    from rmpl.vision.readout import LatentReadout, held_out_scenes, vae_and_collection
     from rmpl.vision.train_vae import scene_ids
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -112,9 +112,7 @@ def main(argv: list[str] | None = None) -> None:
         flat.unflatten(-1, (s, 3)), ob, mask, f"the readout as fitted ({ro.metrics.get('counts')})"
     )
     groups = scene_ids(data["goal_pos"][:k])
-    scenes = torch.unique(groups)
-    perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
-    held = torch.isin(groups, perm[: int(len(perm) * 0.2)])
+    held = held_out_scenes(groups)  # fit_readout's split
     rows = n > 0
     for how in ("repeat", "ordered"):
         y = padded_labels(ob, mask, how)[:, :s]

@@ -113,6 +113,14 @@ def _rms(y: torch.Tensor, yhat: torch.Tensor) -> float:
     return float((y - yhat).square().sum(1).mean().sqrt())
 
 
+def held_out_scenes(groups: torch.Tensor, holdout: float = 0.2) -> torch.Tensor:
+    """(N,) bool: the images of a ``holdout`` share of the scenes (``groups``: scene ids), drawn
+    with seed 0 -- the held-out split of :func:`fit_readout` and of the readout studies."""
+    scenes = torch.unique(groups)
+    perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
+    return torch.isin(groups, perm[: int(len(perm) * holdout)])
+
+
 def fit_readout(
     z: torch.Tensor,
     goal: torch.Tensor,
@@ -136,9 +144,7 @@ def fit_readout(
     if padding is not None:
         obstacles = padded_labels(obstacles, mask, padding)
         mask = (n_ob > 0)[:, None].expand_as(mask)
-    scenes = torch.unique(groups)
-    perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
-    held = torch.isin(groups, perm[: int(len(perm) * holdout)])
+    held = held_out_scenes(groups, holdout)
     metrics: dict = {"counts": list(counts), "n_images": len(z), "padding": padding}
 
     def fit(rows: torch.Tensor, y: torch.Tensor, name: str) -> torch.Tensor:
@@ -457,7 +463,8 @@ def main(argv: list[str] | None = None) -> None:
 
 
 __all__ = [
-    "LatentReadout", "LatentReadoutTransform", "PerceivedObstacles", "error_split", "fit_readout", "resolve_readout",
+    "LatentReadout", "LatentReadoutTransform", "PerceivedObstacles", "error_split", "fit_readout", "held_out_scenes",
+    "resolve_readout",
     "vae_and_collection",
 ]  # fmt: skip
 

@@ -341,6 +341,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     radius = float(cfg.eval.get("perceived_radius", 0.06))
     if leaf == "readout" and not radius > 0:
         raise UsageError(f"eval.perceived_radius={radius} must be > 0 (metres)")
+    # a deployment margin: the clearance features' spheres at the readout's positions (None: the
+    # training run's obs.clearance_radius)
+    clr = cfg.eval.get("clearance_radius")
+    if clr is not None and (isinstance(clr, bool) or not isinstance(clr, (int, float)) or clr <= 0):
+        raise UsageError(f"eval.clearance_radius={clr} must be > 0 (metres) or null")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -360,6 +365,13 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         raise UsageError(
             "eval.collision_leaf=readout needs policies trained with obs.readout=true (it avoids "
             "the obstacles their readout sees)"
+        )
+    clearance_runs = [s[4] is not None and s[2]["obs"].get("obstacle_features") == "clearance"
+                      for s in sources]  # fmt: skip
+    if clr is not None and (cfg.policy != "learned" or not all(clearance_runs)):
+        raise UsageError(
+            "eval.clearance_radius needs policy=learned trained with obs.readout=true and "
+            "obs.obstacle_features=clearance (it sizes the spheres at the readout's positions)"
         )
     if readout_src == "padded":  # the same VAE's readout refitted on 1..n obstacles
         sources = [(p, st, tc, v, padded_readout(st, v, ro)) for p, st, tc, v, ro in sources]
@@ -388,7 +400,9 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 # part of the actor's input: always the training run's (off before it existed)
                 obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
                 obstacle_features=tcfg["obs"].get("obstacle_features", "full"),
-                clearance_radius=float(tcfg["obs"].get("clearance_radius", 0.06)),
+                clearance_radius=float(
+                    clr if clr is not None else tcfg["obs"].get("clearance_radius", 0.06)
+                ),
                 actor_latent=bool(tcfg["obs"].get("actor_latent", True)),
                 obstacle_noise=noise,
                 vae=vae,
@@ -429,6 +443,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         result["obstacle_noise"] = noise
     if readout_src != "latent":
         result["readout"] = readout_src
+    if clr is not None:
+        result["clearance_radius"] = float(clr)
     if leaf != "none":
         result["collision_leaf"] = leaf
         if leaf == "readout":

@@ -234,13 +234,10 @@ def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
 
 
 @pytest.mark.slow
-def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
-    """A tiny collection beside an (untrained) VAE, as rmpl.pretrain lays them out; train with
-    obs.readout=true, then evaluate: the readout is fitted once on that collection and the
-    evaluation reloads it."""
-    from rmpl.eval import run_eval
+def _tiny_vae_with_collection(tmp_path) -> tuple[str, ...]:
+    """A tiny real collection beside an (untrained) VAE, as rmpl.pretrain lays them out; the
+    overrides of a short image run with the readout on it."""
     from rmpl.stack import task_config
-    from rmpl.train import train
     from rmpl.vision.collect import collect_brownian
     from rmpl.vision.dataset import save_dataset
     from rmpl.vision.vae import BetaVAE, save_vae
@@ -253,8 +250,18 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     save_dataset(data, tmp_path / "vae" / "dataset")
     torch.manual_seed(0)
     save_vae(tmp_path / "vae" / "vae.pt", BetaVAE(64, 16).eval(), {})
-    common = ("debug=smoke", "env.horizon=12", f"obs.vae_checkpoint={tmp_path / 'vae' / 'vae.pt'}",
-              "obs.readout=true")  # fmt: skip
+    return ("debug=smoke", "env.horizon=12", f"obs.vae_checkpoint={tmp_path / 'vae' / 'vae.pt'}",
+            "obs.readout=true")  # fmt: skip
+
+
+def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
+    """A tiny collection beside an (untrained) VAE, as rmpl.pretrain lays them out; train with
+    obs.readout=true, then evaluate: the readout is fitted once on that collection and the
+    evaluation reloads it."""
+    from rmpl.eval import run_eval
+    from rmpl.train import train
+
+    common = _tiny_vae_with_collection(tmp_path)
     run = tmp_path / "run"
     train(
         compose_cfg(*tiny_run(30), *common, "trainer.warmup_steps=20", "trainer.demo_steps=0",
@@ -505,3 +512,34 @@ def test_clearance_on_the_readout_measures_the_arm_to_spheres_at_its_positions()
     with pytest.raises(UsageError, match="needs obs.readout=true"):
         make_stack(task, obstacle_features="clearance",
                    **{**kw, "readout": None})  # fmt: skip
+
+
+def test_the_clearance_radius_is_a_deployment_setting(tmp_path):
+    """eval.clearance_radius sizes the spheres a clearance run's actor measures itself to at the
+    readout's positions: null is the training run's radius (the same trials as giving it), a
+    larger one changes what the actor does; it needs such a run and a positive number."""
+    from rmpl.eval import run_eval
+    from rmpl.train import train
+
+    common = (*_tiny_vae_with_collection(tmp_path), "obs.obstacle_features=clearance")
+    run = tmp_path / "run"
+    train(compose_cfg(*tiny_run(30), *common, "trainer.warmup_steps=20", "trainer.demo_steps=0",
+                      experiment="rpl_single"), run)  # fmt: skip
+
+    def trials(*extra, name):
+        res = run_eval(compose_cfg("eval.trials=2", f"run={run}", *common, *extra,
+                                   experiment="rpl_single"), tmp_path / name)  # fmt: skip
+        return res, [(t["final_dist"], t["path_length"]) for t in res["per_trial"]]
+
+    own, own_trials = trials(name="own")
+    same, same_trials = trials("eval.clearance_radius=0.06", name="same")
+    big, big_trials = trials("eval.clearance_radius=0.3", name="big")
+    assert "clearance_radius" not in own and same["clearance_radius"] == 0.06
+    assert big["clearance_radius"] == 0.3 and same_trials == own_trials
+    assert big_trials != own_trials
+    for bad, msg in (("eval.clearance_radius=0", "eval.clearance_radius=0 must be > 0"),
+                     ("eval.clearance_radius=-0.1", "eval.clearance_radius=-0.1 must be > 0")):  # fmt: skip
+        with pytest.raises(UsageError, match=re.escape(msg)):
+            trials(bad, name="bad")
+    with pytest.raises(UsageError, match="eval.clearance_radius needs policy=learned"):
+        trials("eval.clearance_radius=0.1", "policy=zero", name="bad")

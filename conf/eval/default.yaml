@@ -16,3 +16,7 @@ collision_leaf: none       # none | truth | readout: add the analytic collision-
                            # to a learned policy's tree, avoiding the simulator's obstacles (truth) or
                            # spheres at the positions its readout reads off z (readout; not the paper's)
 perceived_radius: 0.06     # m: the radius of those spheres (the readout gives no size)
+clearance_radius: null     # m: a policy trained with obs.obstacle_features=clearance and a readout
+                           # measures its clearance to spheres of this radius at the readout's
+                           # positions (a deployment margin for the readout's error; null: the
+                           # training run's obs.clearance_radius; not the paper's)

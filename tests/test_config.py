@@ -135,6 +135,19 @@ def test_multi_readout_truth_is_experiment_a_recipe_on_three_obstacles():
     assert g.eval_of == "rpl_multi_readout_truth"
 
 
+def test_the_clearance_image_policy_has_its_own_evaluation():
+    """generalize_counts_readout_clearance: rpl_multi_readout_truth_clearance's runs on 1-3
+    obstacles on the padded readout; nothing else differs from its training experiment."""
+    b = _compose("experiment=rpl_multi_readout_truth_clearance")
+    g = _compose("experiment=generalize_counts_readout_clearance")
+    for group in ("env", "vision", "obs", "rmp", "algo", "trainer"):
+        assert b[group] == g[group], group
+    assert b.obs.obstacle_features == "clearance" and b.obs.readout
+    assert {k for k in b.eval if b.eval[k] != g.eval[k]} == {"obstacle_counts", "readout"}
+    assert list(g.eval.obstacle_counts) == [1, 2, 3] and g.eval.readout == "padded"
+    assert g.eval_of == "rpl_multi_readout_truth_clearance"
+
+
 def test_generalization_experiments_evaluate_their_training_runs():
     c = _compose("experiment=generalize_unseen")
     assert c.eval_of == "rpl_seen_shapes" and list(c.env.obstacle_shapes) == ["cylinder"]

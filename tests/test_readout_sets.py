@@ -7,6 +7,7 @@ from rmpl.studies.readout_sets import (
     SetHead,
     compare,
     fit_set,
+    kept_scenes,
     main,
     mlp_trunk,
     set_errors,
@@ -83,12 +84,58 @@ def test_compare_returns_every_map_per_obstacle_count():
         assert all(v[0] >= 0 and v[2] >= 0 for v in per.values())
 
 
+def test_kept_scenes_keep_whole_scenes_of_the_given_rows():
+    groups = torch.arange(200) // 10  # 20 scenes of 10 images
+    rows = groups >= 4  # 16 scenes
+    half = kept_scenes(groups, rows, 0.5)
+    kept = torch.unique(groups[half])
+    assert len(kept) == 8 and bool((kept >= 4).all())
+    assert int(half.sum()) == 80  # whole scenes: every image of a kept scene
+    assert torch.equal(kept_scenes(groups, rows, 1.0), rows)
+    assert torch.equal(kept_scenes(groups, rows, 0.5), half)  # seeded
+    assert len(torch.unique(groups[kept_scenes(groups, rows, 0.001)])) == 1
+
+
+def test_compare_fits_on_the_given_rows_only():
+    """A padded linear map fitted on rows whose labels are shifted by 1 m scores about 1 m off on
+    the held-out rows; fitted on the unshifted rows, about 0."""
+    g = torch.Generator().manual_seed(0)
+    n = 400
+    z = torch.randn(n, 4, generator=g).double()
+    ob = torch.zeros(n, 3, 3)
+    ob[:, 0] = z[:, :3].float() * 0.1
+    mask = torch.zeros(n, 3, dtype=torch.bool)
+    mask[:, 0] = True
+    held = torch.arange(n) % 4 == 0
+    shifted = torch.arange(n) % 4 == 1
+    fit_ob = ob.clone()
+    fit_ob[shifted, 0, 0] += 1.0
+    pixels = torch.zeros(n, 32, 32, 3, dtype=torch.uint8)
+
+    def miss_cm(train):
+        res = compare(z, z, pixels, ob if train is None else fit_ob, mask, held, mlp_steps=0,
+                      cnn_epochs=0, image_size=32, train=train)  # fmt: skip
+        return res["padded linear (z)"][1][0]
+
+    assert miss_cm(None) < 1.0  # cm: a linear map of z, fitted on exact labels
+    assert miss_cm(shifted) > 90.0
+    assert miss_cm(torch.arange(n) % 4 >= 2) < 1.0  # the shifted rows left out
+
+
 @pytest.mark.parametrize("argv", [["--mlp-steps", "-1"], ["--cnn-epochs", "-2"]])
 def test_bad_budgets_exit_2(argv, tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         main([str(tmp_path), *argv])
     assert e.value.code == 2
     assert argv[0] in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("frac", ["0", "1.5"])
+def test_a_bad_train_fraction_exits_2(frac, tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([str(tmp_path), "--train-scenes", frac])
+    assert e.value.code == 2
+    assert "--train-scenes" in capsys.readouterr().err
 
 
 def test_a_missing_vae_exits_2(tmp_path, capsys):

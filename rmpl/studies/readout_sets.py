@@ -1,6 +1,7 @@
-"""``python -m rmpl.studies.readout_sets VAE_DIR [--mlp-steps 15000] [--cnn-epochs 10]``: how
-close to the obstacle *set* can positions read from a VAE's latent, from its encoder, or from
-the image itself get?
+"""``python -m rmpl.studies.readout_sets VAE_DIR [--mlp-steps 15000] [--cnn-epochs 10]
+[--train-scenes 1.0]``: how close to the obstacle *set* can positions read from a VAE's latent,
+from its encoder, or from the image itself get, and how does that change with the number of
+training scenes?
 
 The clearance policies (``obs.obstacle_features=clearance``) read the arm's distance to spheres
 at the readout's positions, a minimum over the set, so what matters is the set error, not which
@@ -145,15 +146,17 @@ def encoder_features(vae, pixels: torch.Tensor, batch_size: int = 500) -> torch.
 
 
 def compare(
-    z, feats, pixels, obstacles, mask, held, *, mlp_steps: int, cnn_epochs: int, image_size: int
-):
-    """{model: summarise(...) on the held-out rows} for the four maps of the module docstring."""
+    z, feats, pixels, obstacles, mask, held, *, mlp_steps: int, cnn_epochs: int, image_size: int,
+    train: torch.Tensor | None = None,
+):  # fmt: skip
+    """{model: summarise(...) on the held-out rows} for the four maps of the module docstring,
+    fitted on the ``train`` rows (default: every row not held out)."""
     from rmpl.vision.probe import ridge_fit, ridge_predict
     from rmpl.vision.readout import padded_labels
     from rmpl.vision.vae import BetaVAE, to_float_image
 
     obstacles = obstacles.float()
-    train = ~held
+    train = ~held if train is None else train & ~held
     slots = obstacles.shape[1]
     mean, std = obstacles[mask].mean(0), obstacles[mask].std(0)
     out = {}
@@ -180,6 +183,19 @@ def compare(
     return {k: summarise(*set_errors(p, obstacles, mask), mask, held) for k, p in out.items()}
 
 
+def kept_scenes(
+    groups: torch.Tensor, rows: torch.Tensor, fraction: float, seed: int = 0
+) -> torch.Tensor:
+    """The ``rows`` whose scene (``groups``) is in a random ``fraction`` of those rows' scenes
+    (at least one scene; every row for ``fraction=1``)."""
+    scenes = torch.unique(groups[rows])
+    if fraction >= 1:
+        return rows.clone()
+    g = torch.Generator().manual_seed(seed)
+    keep = scenes[torch.randperm(len(scenes), generator=g)[: max(1, round(fraction * len(scenes)))]]
+    return rows & torch.isin(groups, keep)
+
+
 def main(argv: list[str] | None = None) -> None:
     from rmpl.vision.probe import encode_dataset
     from rmpl.vision.readout import held_out_scenes, vae_and_collection
@@ -190,7 +206,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--mlp-steps", type=int, default=15000, help="set-MLP updates (0: none)")
     p.add_argument("--cnn-epochs", type=int, default=10, help="set-CNN epochs (0: none)")
     p.add_argument("--images", type=int, default=None, help="the collection's first N images")
+    p.add_argument(
+        "--train-scenes", type=float, default=1.0,
+        help="fit on this fraction of the training scenes (a random subset), the held-out "
+        "scenes unchanged: how the set error falls with the number of scenes",
+    )  # fmt: skip
     a = p.parse_args(argv)
+    if not 0 < a.train_scenes <= 1:
+        print(f"error: --train-scenes must be in (0, 1], got {a.train_scenes}", file=sys.stderr)
+        raise SystemExit(2)
     for flag, v in (("--mlp-steps", a.mlp_steps), ("--cnn-epochs", a.cnn_epochs)):
         if v < 0:
             print(f"error: {flag} must be >= 0, got {v}", file=sys.stderr)
@@ -204,13 +228,15 @@ def main(argv: list[str] | None = None) -> None:
     obstacles = data["obstacles_pos"][:n][keep].float()
     groups = scene_ids(data["goal_pos"][:n][keep])
     held = held_out_scenes(groups)  # fit_readout's split
+    train = kept_scenes(groups, ~held, a.train_scenes)
     z, _ = encode_dataset(vae, pixels)
     feats = encoder_features(vae, pixels)
     res = compare(
         z.double(), feats.double(), pixels, obstacles, mask, held,
-        mlp_steps=a.mlp_steps, cnn_epochs=a.cnn_epochs, image_size=vae.image_size,
+        mlp_steps=a.mlp_steps, cnn_epochs=a.cnn_epochs, image_size=vae.image_size, train=train,
     )  # fmt: skip
-    print(f"{a.vae_dir} on {data_dir}: {len(z)} images, {int(held.sum())} on held-out scenes")
+    print(f"{a.vae_dir} on {data_dir}: {len(z)} images, {int(held.sum())} on held-out scenes, "
+          f"fitted on {int(train.sum())} images of {len(set(groups[train].tolist()))} scenes")  # fmt: skip
     print("set errors on the held-out scenes, cm: miss rms / miss p90 / phantom rms")
     counts = sorted(next(iter(res.values())))
     print(f"{'map':<24}" + "".join(f"{f'{c} obstacle(s)':>22}" for c in counts))

@@ -148,6 +148,21 @@ def test_the_clearance_image_policy_has_its_own_evaluation():
     assert g.eval_of == "rpl_multi_readout_truth_clearance"
 
 
+def test_c_with_clearance_changes_only_the_actors_obstacle_input():
+    """rpl_seen_shapes_readout_truth_clearance is C's session-10 recipe with the clearance
+    features; its evaluation twin changes only the shapes (to the unseen cylinder)."""
+    c = _compose("experiment=rpl_seen_shapes_readout_truth")
+    k = _compose("experiment=rpl_seen_shapes_readout_truth_clearance")
+    u = _compose("experiment=generalize_unseen_readout_clearance")
+    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
+        assert c[group] == k[group], group
+    assert {key for key in c.obs if c.obs[key] != k.obs[key]} == {"obstacle_features"}
+    assert k.obs.obstacle_features == "clearance" and k.obs == u.obs
+    assert {key for key in k.env if k.env[key] != u.env[key]} == {"obstacle_shapes"}
+    assert list(u.env.obstacle_shapes) == ["cylinder"]
+    assert u.eval_of == "rpl_seen_shapes_readout_truth_clearance"
+
+
 def test_generalization_experiments_evaluate_their_training_runs():
     c = _compose("experiment=generalize_unseen")
     assert c.eval_of == "rpl_seen_shapes" and list(c.env.obstacle_shapes) == ["cylinder"]

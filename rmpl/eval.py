@@ -46,7 +46,7 @@ POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # run's values (its VAE was trained on those images), whatever the evaluation's config says
 RENDER_KEYS = ("image_size", "shadows")
 # eval.readout: what a policy trained with obs.readout=true reads (rmpl.vision.readout)
-READOUTS = ("latent", "truth", "first", "truth_repeat", "truth_ordered", "padded")
+READOUTS = ("latent", "truth", "first", "truth_repeat", "truth_ordered", "padded", "set_cnn")
 
 
 class ConstantResidual(TensorDictModuleBase):
@@ -375,6 +375,18 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         )
     if readout_src == "padded":  # the same VAE's readout refitted on 1..n obstacles
         sources = [(p, st, tc, v, padded_readout(st, v, ro)) for p, st, tc, v, ro in sources]
+    perceptions = []
+    if readout_src == "set_cnn":  # a CNN on the first image in the readout's place
+        from rmpl.vision.set_perception import perception_for_run
+
+        perception = to_container(cfg.eval.perception)
+        for i, (p, st, tc, v, ro) in enumerate(sources):
+            if ro is not None:
+                net, where = perception_for_run(tc["env"], tc["rmp"], ro.num_slots, perception,
+                                                progress=bool(cfg.trainer.progress))  # fmt: skip
+                print(f"[rmpl.eval] {p}: eval.readout=set_cnn reads {where}")
+                perceptions.append(str(where))
+                sources[i] = (p, st, tc, v, net)
     for path, state, tcfg, vae, readout in sources:
         obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" or borrowed else "state"
         run_env = env_cfg
@@ -411,7 +423,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 perceived_radius=radius if leaf == "readout" else None,
                 # first: hold the positions read at the first step; truth_repeat|ordered: empty
                 # slots read copies of present obstacles, not zeros
-                readout_hold=readout_src == "first",
+                readout_hold=readout_src in ("first", "set_cnn"),
                 readout_padding=readout_src.removeprefix("truth_")
                 if readout_src.startswith("truth_")
                 else "zeros",
@@ -443,6 +455,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         result["obstacle_noise"] = noise
     if readout_src != "latent":
         result["readout"] = readout_src
+    if perceptions:
+        result["set_perception"] = sorted(set(perceptions))
     if clr is not None:
         result["clearance_radius"] = float(clr)
     if leaf != "none":

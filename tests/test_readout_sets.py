@@ -3,16 +3,8 @@
 import pytest
 import torch
 
-from rmpl.studies.readout_sets import (
-    SetHead,
-    compare,
-    fit_set,
-    kept_scenes,
-    main,
-    mlp_trunk,
-    set_errors,
-    set_loss,
-)
+from rmpl.studies.readout_sets import compare, kept_scenes, main, mlp_trunk, set_errors
+from rmpl.vision.set_perception import SetHead, fit_set, set_loss
 
 
 def test_set_errors_measure_misses_and_phantoms():

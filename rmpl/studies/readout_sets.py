@@ -36,6 +36,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from rmpl.vision.set_perception import SetHead, fit_set
+
 
 def set_errors(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor):
     """(miss (N, M), phantom (N, K)) of the module docstring for ``pred`` (N, K, 3), ``obstacles``
@@ -45,15 +47,6 @@ def set_errors(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor):
 
     phantom, miss = slot_distances(pred, obstacles.to(pred), mask)
     return miss, phantom
-
-
-def set_loss(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Mean over the batch of mean_i miss_i^2 + mean_k phantom_k^2 (differentiable)."""
-    d2 = (obstacles.to(pred)[:, :, None] - pred[:, None]).square().sum(-1)  # (N, M, K)
-    m = mask.to(pred)
-    miss = (d2.min(2).values * m).sum(1) / m.sum(1).clamp_min(1)
-    phantom = torch.where(mask[:, :, None], d2, torch.inf).min(1).values.mean(1)
-    return (miss + phantom).mean()
 
 
 def summarise(miss: torch.Tensor, phantom: torch.Tensor, mask: torch.Tensor, rows: torch.Tensor):
@@ -70,58 +63,6 @@ def summarise(miss: torch.Tensor, phantom: torch.Tensor, mask: torch.Tensor, row
             int(r.sum()),
         )
     return out
-
-
-class SetHead(nn.Module):
-    """``trunk`` (features, flattened) -> 256 -> ``3 * slots`` positions, de-standardised with the
-    training obstacles' mean and std per axis."""
-
-    def __init__(self, trunk: nn.Module, feat: int, slots: int, mean, std):
-        super().__init__()
-        self.trunk, self.slots = trunk, slots
-        self.head = nn.Sequential(nn.Linear(feat, 256), nn.ReLU(), nn.Linear(256, 3 * slots))
-        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
-        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32))
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.head(self.trunk(x)).view(-1, self.slots, 3) * self.std + self.mean
-
-
-def fit_set(
-    net: SetHead,
-    inputs,
-    obstacles: torch.Tensor,
-    mask: torch.Tensor,
-    train: torch.Tensor,
-    steps: int,
-    batch_size: int = 256,
-    lr: float = 1e-3,
-    seed: int = 0,
-    desc: str = "fit",
-) -> torch.Tensor:
-    """Adam (cosine decay) on :func:`set_loss` over minibatches of the ``train`` rows;
-    ``inputs(idx)`` returns the network's input for rows ``idx``. Returns the predictions
-    (N, K, 3) of every row, the net in eval mode."""
-    from tqdm import tqdm
-
-    g = torch.Generator().manual_seed(seed)
-    idx = train.nonzero().squeeze(1)
-    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-5)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(steps, 1))
-    net.train()
-    bar = tqdm(range(steps), desc=desc, file=sys.stderr, mininterval=5.0, disable=steps < 200)
-    for _ in bar:
-        b = idx[torch.randint(len(idx), (min(batch_size, len(idx)),), generator=g)]
-        loss = set_loss(net(inputs(b)), obstacles[b], mask[b])
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        sched.step()
-        bar.set_postfix(rms_cm=f"{100 * loss.item() ** 0.5:.1f}", refresh=False)
-    net.eval()
-    with torch.no_grad():
-        rows = torch.arange(len(obstacles))
-        return torch.cat([net(inputs(rows[i : i + 512])) for i in range(0, len(rows), 512)])
 
 
 def mlp_trunk(x: torch.Tensor, train: torch.Tensor) -> tuple[nn.Module, torch.Tensor]:

@@ -37,13 +37,18 @@ def collect_brownian(
     theta: float = 0.15,
     sigma: float = 0.6,
     progress: bool = True,
+    counts: tuple[int, ...] | list[int] | None = None,
 ) -> TensorDict:
-    """Collect ``size`` images with labels; obstacle counts cycle through 1..3."""
+    """Collect ``size`` images with labels; obstacle counts cycle through ``counts`` (default
+    1..3). With ``episode_length=1`` each image is a new scene, the arm at its start pose."""
     from rmpl.stack import make_stack
 
     rmp = {**rmp, "baseline": True}
+    counts = list(range(1, MAX_OBSTACLES + 1)) if counts is None else [int(c) for c in counts]
+    if not counts or any(not 1 <= c <= MAX_OBSTACLES for c in counts):
+        raise ValueError(f"obstacle counts {counts}: each in 1..{MAX_OBSTACLES}")
     envs = {}
-    for n in range(1, MAX_OBSTACLES + 1):
+    for n in counts:
         t = replace(
             task,
             num_obstacles=n,
@@ -68,16 +73,19 @@ def collect_brownian(
     i, ep = 0, 0
     bar = tqdm(total=size, disable=not progress, desc="collect", dynamic_ncols=True)
     while i < size:
-        env = envs[1 + ep % MAX_OBSTACLES]
+        env = envs[counts[ep % len(counts)]]
         ep += 1
         td = env.reset()
         a = rng.uniform(-1, 1, 7)
         rows: dict[str, list[torch.Tensor]] = {"pixels": [], "goal_pos": [], "q": [], "obs": []}
-        for _ in range(min(episode_length, size - i)):
+        steps = min(episode_length, size - i)
+        for t in range(steps):
             for k in ("pixels", "goal_pos", "q"):
                 rows[k].append(td[k])
             rows["obs"].append(td["obstacles"])
             a = np.clip(a - theta * a + sigma * rng.normal(size=7), -1.0, 1.0)
+            if t == steps - 1:  # the last image is in: no step to render a frame nobody keeps
+                break
             td["action"] = torch.as_tensor(a, dtype=torch.float32)
             td = env.step(td)
             if bool(td["next", "done"]):

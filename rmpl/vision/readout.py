@@ -269,7 +269,11 @@ class LatentReadoutTransform(Transform):
     ``hold`` (readout only; ``eval.readout=first``, for static scenes): the positions are read
     once, from z at the episode's first observation (the arm in its start pose), and held for
     the episode; the offsets from the hand still follow x. The readout's error grows once the
-    arm moves (docs/learning.md, Session 11); a static obstacle does not."""
+    arm moves (docs/learning.md, Session 11); a static obstacle does not.
+
+    ``readout`` may instead be a :class:`rmpl.vision.set_perception.SetPerception`, which reads
+    the image (its ``in_key``, ``"pixels"``) rather than z (``eval.readout=set_cnn``, with
+    ``hold``)."""
 
     OUT = ("goal_hat", "obstacles_hat", "goal_hat_rel", "obstacles_hat_rel")
 
@@ -289,7 +293,9 @@ class LatentReadoutTransform(Transform):
         if hold and truth:
             raise ValueError("readout hold reads z once per episode; truth=True reads no z")
         self.hold, self.held = bool(hold), None
-        ins = ["z", "ee_pos"] + (["goal_pos", "obstacles"] if truth else [])
+        # what the readout reads: z, or the image for rmpl.vision.set_perception.SetPerception
+        self.source = getattr(readout, "in_key", "z")
+        ins = [self.source, "ee_pos"] + (["goal_pos", "obstacles"] if truth else [])
         super().__init__(in_keys=ins, out_keys=list(self.OUT))
         self.readout = readout.float()  # cast once, not at every step
         self.truth = bool(truth)
@@ -319,7 +325,7 @@ class LatentReadoutTransform(Transform):
         elif self.held is not None:
             goal, obst = self.held
         else:
-            goal, obst = self.readout(td.get("z"))
+            goal, obst = self.readout(td.get(self.source))
         td.set("goal_hat", goal)
         td.set("obstacles_hat", obst)
         td.set("goal_hat_rel", goal - x)

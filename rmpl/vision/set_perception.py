@@ -1,0 +1,383 @@
+"""The goal and the obstacle *set* read off the first image by a CNN: a perception for the
+clearance policies with no VAE bottleneck (``eval.readout=set_cnn``; not the paper's).
+
+The clearance policies (``obs.obstacle_features=clearance``) read the arm's distance to spheres
+at perceived obstacle positions, a minimum over the set, so what a perception has to get right
+is the set, not which slot holds which obstacle. For a prediction ``P = {p_k}`` (K slots) and the
+present obstacles ``O = {o_i}`` of an image::
+
+    miss_i    = min_k ||o_i - p_k||     an obstacle no slot is near (the clearance misses it)
+    phantom_k = min_i ||p_k - o_i||     a slot no obstacle is near (the clearance avoids air)
+
+    L_set  = mean_i miss_i^2 + mean_k phantom_k^2          (a squared Chamfer distance)
+    L      = L_set + ||g_hat - g||^2                         (g: the goal)
+
+The network is the beta-VAE encoder's conv stack (fresh weights) with a 256-unit head to
+``3 + 3K`` outputs, de-standardised per axis with the training labels' mean and std, trained by
+Adam (cosine decay) on ``L``. The linear readout of z misses by 2.8 / 3.6 / 4.4 cm on 1 / 2 / 3
+obstacles, and such a CNN's miss fell with the number of training scenes (4.3 -> 2.8 cm from
+611 to 2443 scenes; docs/results.md, session 22). So the collection here is one image per scene
+(:func:`rmpl.vision.collect.collect_brownian` with ``episode_length=1``: the arm at its start
+pose), many scenes, and the perception reads the episode's first image once and holds it
+(:class:`rmpl.vision.readout.LatentReadoutTransform` with ``hold``): B's and C's obstacles are
+static, and the start image is the one the collection shows.
+
+``python -m rmpl.vision.set_perception experiment=TRAINING_EXPERIMENT`` collects and fits the
+perception for that experiment's images ahead of an evaluation (``eval.perception.*`` settings;
+``debug=smoke`` for a tiny one) and prints the held-out set errors; ``rmpl.eval
+eval.readout=set_cnn`` finds it in the cache or makes it (from the training run's env).
+
+Cached under ``outputs/perception/set_cnn_<key>/`` (``model.pt``, ``metrics.json``); the
+collection has a key of its own (``data_<key>/``). The held-out set errors per obstacle count
+(20% of the scenes, :func:`rmpl.vision.readout.held_out_scenes`) are in ``metrics.json``; the
+model kept is the one fitted on the other 80%.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+from torch import nn
+
+FORMAT = "rmpl-set-perception"
+ROOT = Path("outputs") / "perception"
+
+
+def set_loss(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """Mean over the batch of mean_i miss_i^2 + mean_k phantom_k^2 (differentiable) for ``pred``
+    (N, K, 3), ``obstacles`` (N, M, 3) and ``mask`` (N, M); rows need >= 1 obstacle."""
+    d2 = (obstacles.to(pred)[:, :, None] - pred[:, None]).square().sum(-1)  # (N, M, K)
+    m = mask.to(pred)
+    miss = (d2.min(2).values * m).sum(1) / m.sum(1).clamp_min(1)
+    phantom = torch.where(mask[:, :, None], d2, torch.inf).min(1).values.mean(1)
+    return (miss + phantom).mean()
+
+
+class SetHead(nn.Module):
+    """``trunk`` (features, flattened) -> 256 -> ``3 * slots`` positions, de-standardised with the
+    training obstacles' mean and std per axis."""
+
+    def __init__(self, trunk: nn.Module, feat: int, slots: int, mean, std):
+        super().__init__()
+        self.trunk, self.slots = trunk, slots
+        self.head = nn.Sequential(nn.Linear(feat, 256), nn.ReLU(), nn.Linear(256, 3 * slots))
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32))
+        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.head(self.trunk(x)).view(-1, self.slots, 3) * self.std + self.mean
+
+
+def fit_set(
+    net: nn.Module,
+    inputs,
+    obstacles: torch.Tensor,
+    mask: torch.Tensor,
+    train: torch.Tensor,
+    steps: int,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    seed: int = 0,
+    desc: str = "fit",
+    loss_fn=None,
+    progress: bool = True,
+) -> torch.Tensor:
+    """Adam (cosine decay) on ``loss_fn(net(inputs(b)), b)`` (default: :func:`set_loss` of the
+    rows ``b``) over minibatches of the ``train`` rows; ``inputs(idx)`` returns the network's
+    input for rows ``idx``. Returns the predictions of every row, the net in eval mode."""
+    from tqdm import tqdm
+
+    if loss_fn is None:
+
+        def loss_fn(pred, b):
+            return set_loss(pred, obstacles[b], mask[b])
+
+    g = torch.Generator().manual_seed(seed)
+    idx = train.nonzero().squeeze(1)
+    opt = torch.optim.Adam(net.parameters(), lr=lr, weight_decay=1e-5)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(steps, 1))
+    net.train()
+    bar = tqdm(range(steps), desc=desc, file=sys.stderr, mininterval=5.0,
+               disable=not progress or steps < 200)  # fmt: skip
+    for _ in bar:
+        b = idx[torch.randint(len(idx), (min(batch_size, len(idx)),), generator=g)]
+        loss = loss_fn(net(inputs(b)), b)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        bar.set_postfix(rms_cm=f"{100 * loss.item() ** 0.5:.1f}", refresh=False)
+    net.eval()
+    with torch.no_grad():
+        rows = torch.arange(len(obstacles))
+        out = [net(inputs(rows[i : i + 512])) for i in range(0, len(rows), 512)]
+    if isinstance(out[0], tuple):
+        return tuple(torch.cat(parts) for parts in zip(*out))
+    return torch.cat(out)
+
+
+class SetPerception(nn.Module):
+    """uint8 images (..., H, W, 3) -> (goal (..., 3), obstacles (..., 3 K)): the module
+    docstring's network. Stands where a :class:`rmpl.vision.readout.LatentReadout` stands in
+    :class:`rmpl.vision.readout.LatentReadoutTransform` (it reads ``in_key``, not z)."""
+
+    in_key = "pixels"
+
+    def __init__(self, image_size: int, slots: int, mean, std):
+        from rmpl.vision.vae import BetaVAE
+
+        super().__init__()
+        arch = BetaVAE(image_size, 1)  # the architecture only: fresh weights
+        self.image_size, self.slots = int(image_size), int(slots)
+        self.trunk = arch.encoder
+        feat = arch.fc_mu[0].in_features
+        self.head = nn.Sequential(nn.Linear(feat, 256), nn.ReLU(), nn.Linear(256, 3 + 3 * slots))
+        # (1 + K, 3): the goal's then the obstacles' label mean and std per axis
+        self.register_buffer("mean", torch.as_tensor(mean, dtype=torch.float32).reshape(-1, 3))
+        self.register_buffer("std", torch.as_tensor(std, dtype=torch.float32).reshape(-1, 3))
+
+    @property
+    def num_slots(self) -> int:
+        return self.slots
+
+    def positions(self, x: torch.Tensor) -> torch.Tensor:
+        """Float images (N, 3, H, W) -> (N, 1 + K, 3): the goal, then the K slots."""
+        out = self.head(self.trunk(x)).view(-1, 1 + self.slots, 3)
+        return out * self.std + self.mean
+
+    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        from rmpl.vision.vae import to_float_image
+
+        batch = images.shape[:-3]
+        with torch.no_grad():
+            p = self.positions(to_float_image(images))
+        return p[:, 0].reshape(*batch, 3), p[:, 1:].reshape(*batch, 3 * self.slots)
+
+    def save(self, path: Path, metrics: dict) -> None:
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save({"format": FORMAT, "image_size": self.image_size, "slots": self.slots,
+                    "state": self.state_dict(), "metrics": metrics}, tmp)  # fmt: skip
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path: Path) -> SetPerception:
+        """Raises ValueError (one line) when ``path`` is missing, unreadable or not a perception."""
+        try:
+            p = torch.load(path, map_location="cpu", weights_only=True)
+        except Exception as e:  # noqa: BLE001 -- any unreadable file is the same one-line error
+            raise ValueError(
+                f"set perception {path} cannot be read ({type(e).__name__}: {e})"
+            ) from None
+        if not isinstance(p, dict) or p.get("format") != FORMAT:
+            raise ValueError(f"{path} is not a set perception")
+        st = p["state"]
+        net = cls(p["image_size"], p["slots"], st["mean"], st["std"])
+        net.load_state_dict(st)
+        return net.eval()
+
+
+class _Positions(nn.Module):
+    """:meth:`SetPerception.positions` as a module's forward (what :func:`fit_set` trains)."""
+
+    def __init__(self, net: SetPerception):
+        super().__init__()
+        self.net = net
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.net.positions(x)
+
+
+def perception_loss(out: torch.Tensor, goal: torch.Tensor, obstacles, mask) -> torch.Tensor:
+    """The module docstring's ``L`` for ``out`` (N, 1 + K, 3) (:meth:`SetPerception.positions`)."""
+    return set_loss(out[:, 1:], obstacles, mask) + (out[:, 0] - goal).square().sum(-1).mean()
+
+
+def fit_perception(
+    data: dict,
+    *,
+    slots: int,
+    epochs: int,
+    seed: int = 0,
+    batch_size: int = 128,
+    progress: bool = True,
+) -> tuple[SetPerception, dict]:
+    """(the network fitted on 80% of the scenes of ``data`` (a collection's columns), metrics on
+    the other 20%: ``{"goal_rms_cm", "by_count": {n: {miss_rms_cm, miss_p90_cm, phantom_rms_cm,
+    images}}, "train_images", "held_images"}``)."""
+    from rmpl.studies.readout_sets import set_errors, summarise
+    from rmpl.vision.readout import held_out_scenes
+    from rmpl.vision.train_vae import scene_ids
+    from rmpl.vision.vae import to_float_image
+
+    mask = data["obstacle_mask"].bool()
+    keep = mask.any(1)
+    pixels, mask = data["pixels"][keep], mask[keep]
+    obstacles = data["obstacles_pos"][keep].float()
+    goal = data["goal_pos"][keep].float()
+    held = held_out_scenes(scene_ids(goal))
+    if int((~held).sum()) == 0 or int(held.sum()) == 0:
+        raise ValueError(f"{len(goal)} images are too few to hold out scenes")
+    train = ~held
+    ob_mean, ob_std = obstacles[train][mask[train]].mean(0), obstacles[train][mask[train]].std(0)
+    g_mean, g_std = goal[train].mean(0), goal[train].std(0)
+    mean = torch.cat([g_mean[None], ob_mean.expand(slots, 3)])
+    std = torch.cat([g_std[None], ob_std.expand(slots, 3)]).clamp_min(1e-3)
+    with torch.random.fork_rng():
+        torch.manual_seed(seed)
+        net = SetPerception(pixels.shape[-2], slots, mean, std)
+    steps = max(1, epochs * int(train.sum()) // batch_size)
+    out = fit_set(
+        _Positions(net), lambda b: to_float_image(pixels[b]), obstacles, mask, train,
+        steps, batch_size, seed=seed, desc="set perception",
+        loss_fn=lambda o, b: perception_loss(o, goal[b], obstacles[b], mask[b]),
+        progress=progress,
+    )  # fmt: skip
+    net.eval()
+    miss, phantom = set_errors(out[:, 1:], obstacles, mask)
+    per = summarise(miss, phantom, mask, held)
+    goal_rms = float((out[held, 0] - goal[held]).square().sum(-1).mean().sqrt())
+    metrics = {
+        "goal_rms_cm": 100 * goal_rms,
+        "by_count": {
+            str(c): dict(zip(("miss_rms_cm", "miss_p90_cm", "phantom_rms_cm", "images"), v))
+            for c, v in per.items()
+        },
+        "train_images": int(train.sum()),
+        "held_images": int(held.sum()),
+    }
+    return net, metrics
+
+
+def perception_settings(task, *, slots: int, scenes: int, epochs: int, seed: int) -> dict:
+    """What the cache key hashes: everything that changes the images or the fit."""
+    from rmpl.env.scene import Arena
+
+    return {
+        "format": FORMAT,
+        "image_size": task.image_size,
+        "camera": {
+            "pos": list(Arena.FRONT_CAM_POS),
+            "target": list(Arena.FRONT_CAM_TARGET),
+            "fovy": Arena.FRONT_CAM_FOVY,
+        },  # fmt: skip
+        "obstacle_shapes": sorted(set(task.obstacle_shapes)),
+        "shadows": bool(task.shadows),
+        "counts": list(range(1, slots + 1)),
+        "scenes": int(scenes),
+        "seed": int(seed),
+        "slots": int(slots),
+        "epochs": int(epochs),
+    }
+
+
+def _key(settings: dict) -> str:
+    return hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
+
+
+def resolve_set_perception(
+    task,
+    *,
+    rmp: dict,
+    slots: int,
+    scenes: int,
+    epochs: int,
+    seed: int = 1,
+    root: Path = ROOT,
+    progress: bool = True,
+) -> tuple[SetPerception, Path]:
+    """The cached perception for ``task``'s images (its render settings and obstacle shapes) with
+    ``slots`` slots, collected on ``scenes`` scenes of 1..``slots`` obstacles (one start image
+    each) and fitted for ``epochs`` epochs; collected and fitted first when missing (minutes:
+    progress bars on stderr). Returns (the network, its directory)."""
+    import fcntl
+
+    from rmpl.vision.collect import collect_brownian
+
+    if scenes < 10 or epochs < 1 or slots < 1:
+        raise ValueError(f"set perception: scenes={scenes} (>= 10), epochs={epochs}, slots={slots}")
+    st = perception_settings(task, slots=slots, scenes=scenes, epochs=epochs, seed=seed)
+    out = root / f"set_cnn_{task.image_size}px_{_key(st)}"
+    data_st = {k: v for k, v in st.items() if k != "epochs"}
+    data_dir = root / f"data_{task.image_size}px_{_key(data_st)}"
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".lock", "w") as lock:  # one process fits it; the others wait and load it
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if (out / "model.pt").exists():
+            return SetPerception.load(out / "model.pt"), out
+        data_file = data_dir / "collection.pt"
+        if data_file.exists():
+            data = torch.load(data_file, weights_only=True)
+        else:
+            print(f"[rmpl] collecting {scenes} scenes for the set perception into {data_dir}",
+                  file=sys.stderr)  # fmt: skip
+            t = replace(task, pixels=True)
+            td = collect_brownian(t, rmp=rmp, size=scenes, episode_length=1, seed=seed,
+                                  counts=st["counts"], progress=progress)  # fmt: skip
+            data = {k: td[k] for k in ("pixels", "goal_pos", "obstacles_pos", "obstacle_mask")}
+            data_dir.mkdir(parents=True, exist_ok=True)
+            torch.save(data, data_dir / "collection.tmp")
+            os.replace(data_dir / "collection.tmp", data_file)
+        net, metrics = fit_perception(data, slots=slots, epochs=epochs, seed=seed,
+                                      progress=progress)  # fmt: skip
+        metrics = {"settings": st, "collection": str(data_dir), **metrics}
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        net.save(out / "model.pt", metrics)
+        return net, out
+
+
+def format_metrics(metrics: dict) -> str:
+    """The held-out set errors as a small table (cm)."""
+    lines = [f"held-out scenes ({metrics['held_images']} images; fitted on "
+             f"{metrics['train_images']}): goal rms {metrics['goal_rms_cm']:.1f} cm",
+             f"{'obstacles':>9} {'miss rms':>9} {'miss p90':>9} {'phantom rms':>12}"]  # fmt: skip
+    for c, v in metrics["by_count"].items():
+        lines.append(f"{c:>9} {v['miss_rms_cm']:>9.1f} {v['miss_p90_cm']:>9.1f} "
+                     f"{v['phantom_rms_cm']:>12.1f}")  # fmt: skip
+    return "\n".join(lines)
+
+
+def perception_settings_from(perception: dict) -> tuple[int, int, int]:
+    """(scenes, epochs, seed) of an ``eval.perception`` config; bad values raise UsageError."""
+    from rmpl.config import UsageError
+
+    scenes, epochs, seed = perception["scenes"], perception["epochs"], perception["seed"]
+    for name, v, lo in (("scenes", scenes, 10), ("epochs", epochs, 1), ("seed", seed, 0)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise UsageError(f"eval.perception.{name}={v!r} must be an integer >= {lo}")
+    return scenes, epochs, seed
+
+
+def perception_for_run(env_cfg: dict, rmp: dict, slots: int, perception: dict, progress=True):
+    """:func:`resolve_set_perception` for a training run's ``env`` and ``rmp`` config (its images
+    and obstacle shapes: for C, the seen shapes only) and an ``eval.perception`` config."""
+    from rmpl.stack import task_config
+
+    scenes, epochs, seed = perception_settings_from(perception)
+    task = task_config(env_cfg, pixels=True)
+    return resolve_set_perception(task, rmp=rmp, slots=slots, scenes=scenes, epochs=epochs,
+                                  seed=seed, progress=progress)  # fmt: skip
+
+
+def _main(cfg, out_dir: Path) -> None:
+    from rmpl.config import to_container
+
+    torch.set_num_threads(int(cfg.threads))
+    env = to_container(cfg.env)
+    net, where = perception_for_run(env, to_container(cfg.rmp), int(env["num_obstacles"]),
+                                    to_container(cfg.eval.perception),
+                                    progress=bool(cfg.trainer.progress))  # fmt: skip
+    metrics = json.loads((where / "metrics.json").read_text())
+    print(f"set perception: {where}")
+    print(format_metrics(metrics))
+
+
+if __name__ == "__main__":
+    from rmpl.config import hydra_app
+
+    hydra_app(_main, "set_perception")()

@@ -205,6 +205,7 @@ def fit_perception(
     epochs: int,
     seed: int = 0,
     batch_size: int = 128,
+    lr: float = 1e-3,
     progress: bool = True,
 ) -> tuple[SetPerception, dict]:
     """(the network fitted on 80% of the scenes of ``data`` (a collection's columns), metrics on
@@ -234,7 +235,7 @@ def fit_perception(
     steps = max(1, epochs * int(train.sum()) // batch_size)
     out = fit_set(
         _Positions(net), lambda b: to_float_image(pixels[b]), obstacles, mask, train,
-        steps, batch_size, seed=seed, desc="set perception",
+        steps, batch_size, lr=lr, seed=seed, desc="set perception",
         loss_fn=lambda o, b: perception_loss(o, goal[b], obstacles[b], mask[b]),
         progress=progress,
     )  # fmt: skip

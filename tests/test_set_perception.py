@@ -1,0 +1,152 @@
+"""rmpl.vision.set_perception: the network, its fit, the held first reading, and eval.readout=set_cnn."""
+
+import json
+import re
+import subprocess
+import sys
+
+import pytest
+import torch
+from smoke import compose_cfg, tiny_run
+from tensordict import TensorDict
+
+from rmpl.config import UsageError
+from rmpl.vision.readout import LatentReadoutTransform
+from rmpl.vision.set_perception import SetPerception, fit_perception
+
+
+def _net(slots=3, size=64, seed=0):
+    torch.manual_seed(seed)
+    mean = torch.tensor([0.5, 0.0, 0.3]).expand(1 + slots, 3)
+    return SetPerception(size, slots, mean, torch.full((1 + slots, 3), 0.2)).eval()
+
+
+def _images(n, size=64, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.randint(0, 256, (n, size, size, 3), generator=g, dtype=torch.uint8)
+
+
+def test_the_network_reads_images_into_a_goal_and_slots_and_round_trips(tmp_path):
+    net = _net()
+    goal, obst = net(_images(2))
+    assert goal.shape == (2, 3) and obst.shape == (2, 9) and net.num_slots == 3
+    g1, o1 = net(_images(2)[1])  # an unbatched image reads as row 1 of the batch
+    assert g1.shape == (3,) and torch.allclose(o1, obst[1], atol=1e-5)
+    net.save(tmp_path / "p.pt", {"note": 1})
+    back = SetPerception.load(tmp_path / "p.pt")
+    assert torch.equal(back(_images(2))[1], obst)
+    with pytest.raises(ValueError, match="cannot be read"):
+        SetPerception.load(tmp_path / "missing.pt")
+    torch.save({"format": "something else"}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="is not a set perception"):
+        SetPerception.load(tmp_path / "other.pt")
+
+
+def test_the_fit_places_a_rendered_sphere_and_reports_held_out_errors():
+    """On a rendered scene with known labels, the fitted CNN places the sphere far better on
+    held-out images than the labels' spread (what predicting their mean would miss by)."""
+    from rmpl.vision.toy_scene import render_sphere_dataset
+
+    d = render_sphere_dataset(800, image_size=32, seed=0, checker=False)
+    data = {k: d[k] for k in ("pixels", "goal_pos", "obstacles_pos", "obstacle_mask")}
+    net, m = fit_perception(data, slots=1, epochs=30, lr=3e-3, batch_size=64, progress=False)
+    spread = 100 * float(d["obstacles_pos"][:, 0].std(0).norm())  # cm
+    assert m["held_images"] == 160 and m["train_images"] == 640  # 20% of the scenes held out
+    assert m["by_count"]["1"]["miss_rms_cm"] < 0.5 * spread
+    # one slot, one obstacle: the phantom of the slot is the miss of the obstacle
+    assert m["by_count"]["1"]["phantom_rms_cm"] == pytest.approx(m["by_count"]["1"]["miss_rms_cm"])
+    assert m["goal_rms_cm"] < 100 * float(d["goal_pos"].std(0).norm())
+    goal, obst = net(d["pixels"][:4])
+    assert goal.shape == (4, 3) and obst.shape == (4, 3)
+
+
+def test_the_transform_reads_the_image_and_holds_the_first_reading():
+    net = _net(slots=2)
+    a, b = _images(1, seed=1)[0], _images(1, seed=2)[0]
+    x = torch.tensor([0.4, 0.1, 0.5])
+
+    def td(img):
+        return TensorDict({"pixels": img, "ee_pos": x}, [])
+
+    held = LatentReadoutTransform(net, hold=True)
+    assert held.in_keys[0] == "pixels"
+    first = held._reset(td(a), td(a))
+    later = held._call(td(b))
+    want_goal, want_obst = net(a)
+    assert torch.equal(first["obstacles_hat"], want_obst)
+    assert torch.equal(later["obstacles_hat"], want_obst)  # held: not b's reading
+    assert torch.allclose(later["goal_hat_rel"], want_goal - x)
+    free = LatentReadoutTransform(net)
+    assert torch.equal(free._call(td(b))["obstacles_hat"], net(b)[1])
+    assert not torch.equal(net(b)[1], want_obst)
+
+
+def test_a_collection_of_one_image_per_scene_with_given_counts():
+    from omegaconf import OmegaConf
+
+    from rmpl.stack import task_config
+    from rmpl.vision.collect import collect_brownian
+    from rmpl.vision.train_vae import scene_ids
+
+    cfg = compose_cfg("debug=smoke")
+    task = task_config(OmegaConf.to_container(cfg.env, resolve=True), pixels=True)
+    rmp = OmegaConf.to_container(cfg.rmp, resolve=True)
+    data = collect_brownian(task, rmp=rmp, size=8, episode_length=1, seed=3, counts=[2],
+                            progress=False)  # fmt: skip
+    assert data["num_obstacles"].tolist() == [2] * 8
+    assert len(set(scene_ids(data["goal_pos"]).tolist())) == 8  # a new scene per image
+    with pytest.raises(ValueError, match="obstacle counts"):
+        collect_brownian(task, rmp=rmp, size=2, episode_length=1, seed=3, counts=[4])
+
+
+def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeypatch):
+    """A clearance run with the readout, evaluated with eval.readout=set_cnn: the perception is
+    collected and fitted once into outputs/perception (smoke budgets), then reused; the leaf
+    reads it too; bad settings are one-line usage errors."""
+    from test_readout import _tiny_vae_with_collection
+
+    from rmpl.eval import run_eval
+    from rmpl.train import train
+
+    monkeypatch.chdir(tmp_path)  # the cache lives under ./outputs/perception
+    common = (*_tiny_vae_with_collection(tmp_path), "obs.obstacle_features=clearance")
+    run = tmp_path / "run"
+    train(compose_cfg(*tiny_run(30), *common, "trainer.warmup_steps=20", "trainer.demo_steps=0",
+                      "env.obstacle_shapes=[cuboid,sphere]", experiment="rpl_single"), run)  # fmt: skip
+
+    def ev(*extra, name):
+        return run_eval(compose_cfg("eval.trials=2", f"run={run}", *common, "eval.readout=set_cnn",
+                                    *extra, experiment="rpl_single"), tmp_path / name)  # fmt: skip
+
+    res = ev(name="cnn")
+    assert res["readout"] == "set_cnn" and res["trials"] == 2
+    (where,) = res["set_perception"]
+    assert (tmp_path / where / "model.pt").exists()
+    metrics = json.loads((tmp_path / where / "metrics.json").read_text())
+    assert metrics["settings"]["scenes"] == 40 and metrics["settings"]["counts"] == [1]
+    # the training run's shapes (as for C: the cylinder stays unseen), not the evaluation's three
+    assert metrics["settings"]["obstacle_shapes"] == ["cuboid", "sphere"]
+    stamp = (tmp_path / where / "model.pt").stat().st_mtime_ns
+    again = ev(name="again")
+    assert (tmp_path / where / "model.pt").stat().st_mtime_ns == stamp  # reused, not refitted
+    assert [t["final_dist"] for t in again["per_trial"]] == [
+        t["final_dist"] for t in res["per_trial"]
+    ]
+    leaf = ev("eval.collision_leaf=readout", name="leaf")
+    assert leaf["collision_leaf"] == "readout" and leaf["readout"] == "set_cnn"
+    for bad, msg in (("eval.perception.scenes=5", "eval.perception.scenes=5 must be an integer >= 10"),
+                     ("eval.perception.epochs=0", "eval.perception.epochs=0 must be an integer >= 1")):  # fmt: skip
+        with pytest.raises(UsageError, match=re.escape(msg)):
+            ev(bad, name="bad")
+
+
+def test_the_command_rejects_bad_settings_in_one_line(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "rmpl.vision.set_perception", "debug=smoke",
+         "eval.perception.seed=-1", f"hydra.run.dir={tmp_path}"],
+        capture_output=True, text=True, cwd=tmp_path,
+    )  # fmt: skip
+    assert out.returncode == 2
+    lines = out.stdout.strip().splitlines()
+    assert lines == ["error: eval.perception.seed=-1 must be an integer >= 0"]
+    assert not (tmp_path / "outputs").exists()

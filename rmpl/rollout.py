@@ -19,6 +19,10 @@ Shared by the training loop's periodic evaluation and by ``rmpl.eval``. Metrics 
     readout_goal_error_start, readout_obstacle_error_start
                        the same at the episode's first observation (the arm in its start pose):
                        the scene's readout error, independent of how long the episode ran
+    readout_obstacle_miss_start
+                       at the first observation, the mean over the present obstacles of the
+                       distance to the nearest slot, min_k ||p_i - p_hat_k|| (m): the set error,
+                       whichever slot holds which obstacle (eval.readout=padded | set_cnn)
 """
 
 from __future__ import annotations
@@ -63,7 +67,9 @@ class EpisodeStats:
     def start(self, td: TensorDictBase) -> None:
         self.ee.append(td["ee_pos"].cpu().numpy().astype(np.float64))
         self._geometry(td)
-        self.ro_start = readout_errors(td) if "goal_hat" in td.keys() else (None, None)
+        with_ro = "goal_hat" in td.keys()
+        self.ro_start = readout_errors(td) if with_ro else (None, None)
+        self.ro_miss = readout_miss(td) if with_ro else None
 
     def _geometry(self, td):
         q = td["q"].cpu().numpy().astype(np.float64)
@@ -124,6 +130,7 @@ class EpisodeStats:
             "readout_obstacle_error": float(np.mean(self.ro_obst)) if self.ro_obst else None,
             "readout_goal_error_start": self.ro_start[0],
             "readout_obstacle_error_start": self.ro_start[1],
+            "readout_obstacle_miss_start": self.ro_miss,
         }
 
 
@@ -140,6 +147,20 @@ def readout_errors(td: TensorDictBase) -> tuple[float, float | None]:
         return goal, None
     err = torch.linalg.vector_norm(hat - ob[:, 1:4], dim=-1)[present]
     return goal, float(err.mean())
+
+
+def readout_miss(td: TensorDictBase) -> float | None:
+    """The mean over the present obstacles of min_k ||p_i - obstacles_hat_k|| (m; None if no
+    obstacle is present) of one unbatched step: the set error of the slots."""
+    from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+
+    hat = td["obstacles_hat"].reshape(-1, 3)
+    ob = td["obstacles"].reshape(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    present = ob[:, 0] > 0.5
+    if not bool(present.any()):
+        return None
+    d = torch.cdist(ob[present, 1:4].double(), hat.double())  # (present, slots)
+    return float(d.min(1).values.mean())
 
 
 def _obstacle_offset(task) -> float:

@@ -81,6 +81,28 @@ def test_the_transform_reads_the_image_and_holds_the_first_reading():
     assert not torch.equal(net(b)[1], want_obst)
 
 
+def test_the_start_miss_is_the_set_error_of_the_slots():
+    """readout_obstacle_miss_start: each present obstacle to its nearest slot, whatever the
+    slots' order; the slot-wise error of the same reading is not."""
+    from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+    from rmpl.rollout import readout_errors, readout_miss
+
+    ob = torch.zeros(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    ob[0, :4] = torch.tensor([1.0, 0.5, 0.0, 0.3])
+    ob[1, :4] = torch.tensor([1.0, 0.4, 0.2, 0.3])
+    hat = torch.tensor([[0.41, 0.2, 0.3], [9.0, 9.0, 9.0], [0.5, 0.03, 0.3]])
+
+    def td(h):
+        return TensorDict({"obstacles": ob.flatten(), "obstacles_hat": h.flatten(),
+                           "goal_hat": torch.zeros(3), "goal_pos": torch.zeros(3)}, [])  # fmt: skip
+
+    assert readout_miss(td(hat)) == pytest.approx((0.03 + 0.01) / 2)
+    assert readout_miss(td(hat[[2, 0, 1]])) == pytest.approx(0.02)
+    assert readout_errors(td(hat))[1] > 1.0  # slot 0 is read as the second obstacle
+    ob[:, 0] = 0
+    assert readout_miss(td(hat)) is None
+
+
 def test_a_collection_of_one_image_per_scene_with_given_counts():
     from omegaconf import OmegaConf
 
@@ -120,6 +142,7 @@ def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeyp
 
     res = ev(name="cnn")
     assert res["readout"] == "set_cnn" and res["trials"] == 2
+    assert all(t["readout_obstacle_miss_start"] > 0 for t in res["per_trial"])
     (where,) = res["set_perception"]
     assert (tmp_path / where / "model.pt").exists()
     metrics = json.loads((tmp_path / where / "metrics.json").read_text())

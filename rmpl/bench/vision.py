@@ -6,6 +6,11 @@
                                  (tensordict bookkeeping included)
     vae_train_images_per_s_{1thread,2threads}   training throughput at batch 128 (train_vae
                                  uses 2 threads by default; on a busy machine 1 is faster)
+    set_cnn_latency_b1_ms        median ms of the set perception (rmpl.vision.set_perception, 3
+                                 slots) on one image: eval.readout=set_cnn runs it once per
+                                 episode (target <= 2, as a reading at every step would need)
+    set_cnn_train_images_per_s   its training throughput at batch 128, one thread (how long
+                                 eval.perception.epochs take: epochs * 0.8 * scenes / this)
 
 Weights are random with non-trivial BatchNorm statistics: the cost does not depend on them.
 """
@@ -73,10 +78,29 @@ def run(quick: bool = False, image_size: int = 64, latent_dim: int = 16) -> dict
         torch.set_num_threads(threads)
         train[threads] = _median_ms(step, 3 if quick else 10, warmup=2)
     torch.set_num_threads(1)
+    from rmpl.vision.set_perception import SetPerception, _Positions, perception_loss
+    from rmpl.vision.vae import to_float_image
+
+    torch.manual_seed(0)
+    net = SetPerception(s, 3, torch.zeros(4, 3), torch.ones(4, 3)).eval()
+    t_cnn = _median_ms(lambda: net(x1), 200 if quick else 2000)
+    pos = _Positions(net).train()
+    opt = torch.optim.Adam(pos.parameters(), 1e-3)
+    goal, ob, mask = torch.rand(128, 3), torch.rand(128, 3, 3), torch.ones(128, 3, dtype=torch.bool)
+
+    def cnn_step():
+        loss = perception_loss(pos(to_float_image(xt)), goal, ob, mask)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+    t_cnn_train = _median_ms(cnn_step, 3 if quick else 10, warmup=2)
     return {
         "encoder_latency_b1_ms": Metric(lat, 1.0, "ms", "max"),
         "encoder_images_per_s_b256": Metric(256 / (t_b / 1e3), None, "img/s"),
         "transform_latency_b1_ms": Metric(t_tr, None, "ms", "max"),
         "vae_train_images_per_s_1thread": Metric(128 / (train[1] / 1e3), None, "img/s"),
         "vae_train_images_per_s_2threads": Metric(128 / (train[2] / 1e3), None, "img/s"),
+        "set_cnn_latency_b1_ms": Metric(t_cnn, 2.0, "ms", "max"),
+        "set_cnn_train_images_per_s": Metric(128 / (t_cnn_train / 1e3), None, "img/s"),
     }

@@ -288,6 +288,8 @@ def settings_tag(cfg: DictConfig) -> str:
     b = flatten({k: to_container(ref[k]) if isinstance(ref[k], DictConfig) else ref[k]
                   for k in SETTINGS if k in ref})  # fmt: skip
     diff = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
+    if a.get("eval.readout") != "set_cnn":  # the perception's settings mean nothing without it
+        diff = [k for k in diff if not k.startswith("eval.perception.")]
     return ",".join(f"{k}={_item(a.get(k))}" for k in diff)
 
 

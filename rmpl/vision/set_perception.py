@@ -35,7 +35,6 @@ model kept is the one fitted on the other 80%.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import sys
@@ -277,10 +276,6 @@ def perception_settings(task, *, slots: int, scenes: int, epochs: int, seed: int
     }
 
 
-def _key(settings: dict) -> str:
-    return hashlib.sha1(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:12]
-
-
 def resolve_set_perception(
     task,
     *,
@@ -298,6 +293,7 @@ def resolve_set_perception(
     progress bars on stderr). Returns (the network, its directory)."""
     import fcntl
 
+    from rmpl.vision.cache import _key
     from rmpl.vision.collect import collect_brownian
 
     if scenes < 10 or epochs < 1 or slots < 1:

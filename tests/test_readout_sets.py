@@ -3,8 +3,8 @@
 import pytest
 import torch
 
-from rmpl.studies.readout_sets import compare, kept_scenes, main, mlp_trunk, set_errors
-from rmpl.vision.set_perception import SetHead, fit_set, set_loss
+from rmpl.studies.readout_sets import compare, kept_scenes, main, mlp_trunk
+from rmpl.vision.set_perception import SetHead, fit_set, set_errors, set_loss
 
 
 def test_set_errors_measure_misses_and_phantoms():

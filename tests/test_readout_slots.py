@@ -2,8 +2,9 @@
 
 import torch
 
-from rmpl.studies.readout_slots import count_accuracy, slot_distances
+from rmpl.studies.readout_slots import count_accuracy
 from rmpl.vision.readout import padded_labels
+from rmpl.vision.set_perception import slot_distances
 
 
 def test_slot_distances_find_phantoms_and_unseen_obstacles():

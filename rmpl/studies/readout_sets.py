@@ -36,33 +36,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from rmpl.vision.set_perception import SetHead, fit_set
-
-
-def set_errors(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor):
-    """(miss (N, M), phantom (N, K)) of the module docstring for ``pred`` (N, K, 3), ``obstacles``
-    (N, M, 3) and ``mask`` (N, M) (:func:`rmpl.studies.readout_slots.slot_distances`); ``miss``
-    is inf at absent obstacles. Rows need >= 1 obstacle."""
-    from rmpl.studies.readout_slots import slot_distances
-
-    phantom, miss = slot_distances(pred, obstacles.to(pred), mask)
-    return miss, phantom
-
-
-def summarise(miss: torch.Tensor, phantom: torch.Tensor, mask: torch.Tensor, rows: torch.Tensor):
-    """{count: (miss rms cm, miss p90 cm, phantom rms cm, images)} over ``rows``."""
-    n_ob = mask.sum(1)
-    out = {}
-    for c in sorted(set(n_ob[rows].tolist())):
-        r = rows & (n_ob == c)
-        m = miss[r][mask[r]]
-        out[int(c)] = (
-            100 * float(m.square().mean().sqrt()),
-            100 * float(m.quantile(0.9)),
-            100 * float(phantom[r].square().mean().sqrt()),
-            int(r.sum()),
-        )
-    return out
+from rmpl.vision.set_perception import SetHead, fit_set, set_errors, summarise
 
 
 def mlp_trunk(x: torch.Tensor, train: torch.Tensor) -> tuple[nn.Module, torch.Tensor]:

@@ -31,18 +31,9 @@ import torch
 
 from rmpl.vision.probe import ridge_fit, ridge_predict
 from rmpl.vision.readout import padded_labels
+from rmpl.vision.set_perception import slot_distances
 
 PHANTOM = 0.05  # m
-
-
-def slot_distances(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor) -> tuple:
-    """pred (N, S, 3), obstacles (N, M, 3) with mask (N, M) -> (slot to nearest present
-    obstacle (N, S), present obstacle to nearest slot (N, M), inf where absent)."""
-    d = (pred[:, :, None, :] - obstacles[:, None, :, :]).norm(dim=-1)  # (N, S, M)
-    inf = torch.tensor(float("inf"), dtype=d.dtype)
-    slot = torch.where(mask[:, None, :], d, inf).min(-1).values
-    real = torch.where(mask, d.min(1).values, inf)
-    return slot, real
 
 
 def count_accuracy(feats: torch.Tensor, n: torch.Tensor, train: torch.Tensor) -> float:

@@ -58,6 +58,41 @@ def set_loss(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor) ->
     return (miss + phantom).mean()
 
 
+def slot_distances(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor) -> tuple:
+    """pred (N, S, 3), obstacles (N, M, 3) with mask (N, M) -> (slot to nearest present
+    obstacle (N, S), present obstacle to nearest slot (N, M), inf where absent): the module
+    docstring's ``phantom_k`` and ``miss_i`` (not squared)."""
+    d = (pred[:, :, None, :] - obstacles[:, None, :, :]).norm(dim=-1)  # (N, S, M)
+    inf = torch.tensor(float("inf"), dtype=d.dtype)
+    slot = torch.where(mask[:, None, :], d, inf).min(-1).values
+    real = torch.where(mask, d.min(1).values, inf)
+    return slot, real
+
+
+def set_errors(pred: torch.Tensor, obstacles: torch.Tensor, mask: torch.Tensor):
+    """(miss (N, M), phantom (N, K)) of the module docstring for ``pred`` (N, K, 3), ``obstacles``
+    (N, M, 3) and ``mask`` (N, M); ``miss`` is inf at absent obstacles. Rows need >= 1
+    obstacle."""
+    phantom, miss = slot_distances(pred, obstacles.to(pred), mask)
+    return miss, phantom
+
+
+def summarise(miss: torch.Tensor, phantom: torch.Tensor, mask: torch.Tensor, rows: torch.Tensor):
+    """{count: (miss rms cm, miss p90 cm, phantom rms cm, images)} over ``rows``."""
+    n_ob = mask.sum(1)
+    out = {}
+    for c in sorted(set(n_ob[rows].tolist())):
+        r = rows & (n_ob == c)
+        m = miss[r][mask[r]]
+        out[int(c)] = (
+            100 * float(m.square().mean().sqrt()),
+            100 * float(m.quantile(0.9)),
+            100 * float(phantom[r].square().mean().sqrt()),
+            int(r.sum()),
+        )
+    return out
+
+
 class SetHead(nn.Module):
     """``trunk`` (features, flattened) -> 256 -> ``3 * slots`` positions, de-standardised with the
     training obstacles' mean and std per axis."""
@@ -210,7 +245,6 @@ def fit_perception(
     """(the network fitted on 80% of the scenes of ``data`` (a collection's columns), metrics on
     the other 20%: ``{"goal_rms_cm", "by_count": {n: {miss_rms_cm, miss_p90_cm, phantom_rms_cm,
     images}}, "train_images", "held_images"}``)."""
-    from rmpl.studies.readout_sets import set_errors, summarise
     from rmpl.vision.readout import held_out_scenes
     from rmpl.vision.train_vae import scene_ids
     from rmpl.vision.vae import to_float_image

@@ -385,7 +385,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         for i, (p, st, tc, v, ro) in enumerate(sources):
             if ro is not None:
                 net, where = perception_for_run(tc["env"], tc["rmp"], ro.num_slots, perception,
-                                                progress=bool(cfg.trainer.progress))  # fmt: skip
+                                                progress=bool(cfg.trainer.progress), vae=v,
+                                                vae_path=st.get("vae", {}).get("path"))  # fmt: skip
                 print(f"[rmpl.eval] {p}: eval.readout=set_cnn reads {where}")
                 perceptions.append(str(where))
                 sources[i] = (p, st, tc, v, net)

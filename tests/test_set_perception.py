@@ -4,6 +4,7 @@ import json
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 import torch
@@ -58,6 +59,29 @@ def test_the_fit_places_a_rendered_sphere_and_reports_held_out_errors():
     assert m["goal_rms_cm"] < 100 * float(d["goal_pos"].std(0).norm())
     goal, obst = net(d["pixels"][:4])
     assert goal.shape == (4, 3) and obst.shape == (4, 3)
+
+
+def test_the_fit_can_start_from_a_vae_encoder():
+    """init_trunk loads a beta-VAE encoder's weights into the conv stack: with a zero learning
+    rate its parameters are still the encoder's after the fit (batch-norm statistics move with
+    the data); without it they are fresh."""
+    from rmpl.vision.toy_scene import render_sphere_dataset
+    from rmpl.vision.vae import BetaVAE
+
+    d = render_sphere_dataset(100, image_size=32, seed=0, checker=False)
+    data = {k: d[k] for k in ("pixels", "goal_pos", "obstacles_pos", "obstacle_mask")}
+    torch.manual_seed(3)
+    vae = BetaVAE(32, 4)
+    enc = dict(vae.encoder.named_parameters())
+    kw = dict(slots=1, epochs=1, lr=0.0, batch_size=32, progress=False)
+    net, _ = fit_perception(data, init_trunk=vae.encoder.state_dict(), **kw)
+    got = dict(net.trunk.named_parameters())
+    assert got.keys() == enc.keys() and all(torch.equal(got[k], enc[k]) for k in enc)
+    fresh, _ = fit_perception(data, **kw)
+    convs = [k for k, p in enc.items() if p.dim() > 1]  # batch-norm starts at 1 and 0 either way
+    assert convs and not any(
+        torch.equal(dict(fresh.trunk.named_parameters())[k], enc[k]) for k in convs
+    )
 
 
 def test_the_transform_reads_the_image_and_holds_the_first_reading():
@@ -157,8 +181,17 @@ def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeyp
     ]
     leaf = ev("eval.collision_leaf=readout", name="leaf")
     assert leaf["collision_leaf"] == "readout" and leaf["readout"] == "set_cnn"
+    # started from the run's VAE encoder: a perception of its own on the same collection
+    vae_init = ev("eval.perception.init=vae", name="vae")
+    (where_vae,) = vae_init["set_perception"]
+    assert where_vae != where
+    m_vae = json.loads((tmp_path / where_vae / "metrics.json").read_text())
+    vae_dir = json.loads((run / "vae.json").read_text())["path"]
+    assert m_vae["settings"]["init"] == Path(vae_dir).parent.name
+    assert m_vae["collection"] == metrics["collection"] and "init" not in metrics["settings"]
     for bad, msg in (("eval.perception.scenes=5", "eval.perception.scenes=5 must be an integer >= 10"),
-                     ("eval.perception.epochs=0", "eval.perception.epochs=0 must be an integer >= 1")):  # fmt: skip
+                     ("eval.perception.epochs=0", "eval.perception.epochs=0 must be an integer >= 1"),
+                     ("eval.perception.init=imagenet", "eval.perception.init='imagenet'; allowed: fresh, vae")):  # fmt: skip
         with pytest.raises(UsageError, match=re.escape(msg)):
             ev(bad, name="bad")
 

@@ -26,3 +26,5 @@ perception:                # eval.readout=set_cnn's CNN (cached in outputs/perce
   scenes: 40000            # scenes of 1..K obstacles in its collection, one start image each
   epochs: 10
   seed: 1                  # its collection's scenes (make_stack seeds 10 s + n; eval scenes are >= 1e6)
+  init: fresh              # its conv stack's start: fresh weights, or vae (the run's VAE encoder, then
+                           # fine-tuned; the collection is shared)

@@ -27,6 +27,11 @@ perception for that experiment's images ahead of an evaluation (``eval.perceptio
 ``debug=smoke`` for a tiny one) and prints the held-out set errors; ``rmpl.eval
 eval.readout=set_cnn`` finds it in the cache or makes it (from the training run's env).
 
+``eval.perception.init=vae`` starts the conv stack from the training run's VAE encoder instead
+of fresh weights (then fine-tuned the same way; only through ``rmpl.eval``, which has the run):
+a network fitted from scratch on C's two seen shapes places them within 1.7 cm and misses the
+unseen cylinder by 6.3 cm (docs/results.md, session 24).
+
 Cached under ``outputs/perception/set_cnn_<key>/`` (``model.pt``, ``metrics.json``); the
 collection has a key of its own (``data_<key>/``). The held-out set errors per obstacle count
 (20% of the scenes, :func:`rmpl.vision.readout.held_out_scenes`) are in ``metrics.json``; the
@@ -241,10 +246,12 @@ def fit_perception(
     batch_size: int = 128,
     lr: float = 1e-3,
     progress: bool = True,
+    init_trunk: dict | None = None,
 ) -> tuple[SetPerception, dict]:
     """(the network fitted on 80% of the scenes of ``data`` (a collection's columns), metrics on
     the other 20%: ``{"goal_rms_cm", "by_count": {n: {miss_rms_cm, miss_p90_cm, phantom_rms_cm,
-    images}}, "train_images", "held_images"}``)."""
+    images}}, "train_images", "held_images"}``). ``init_trunk``: a beta-VAE encoder's state dict
+    to start the conv stack from (then fine-tuned with the head); None: fresh weights."""
     from rmpl.vision.readout import held_out_scenes
     from rmpl.vision.train_vae import scene_ids
     from rmpl.vision.vae import to_float_image
@@ -265,6 +272,8 @@ def fit_perception(
     with torch.random.fork_rng():
         torch.manual_seed(seed)
         net = SetPerception(pixels.shape[-2], slots, mean, std)
+    if init_trunk is not None:
+        net.trunk.load_state_dict(init_trunk)
     steps = max(1, epochs * int(train.sum()) // batch_size)
     out = fit_set(
         _Positions(net), lambda b: to_float_image(pixels[b]), obstacles, mask, train,
@@ -288,11 +297,15 @@ def fit_perception(
     return net, metrics
 
 
-def perception_settings(task, *, slots: int, scenes: int, epochs: int, seed: int) -> dict:
-    """What the cache key hashes: everything that changes the images or the fit."""
+def perception_settings(
+    task, *, slots: int, scenes: int, epochs: int, seed: int, init: str | None = None
+) -> dict:
+    """What the cache key hashes: everything that changes the images or the fit. ``init``: the
+    VAE whose encoder starts the conv stack (its directory name), or None for fresh weights (the
+    key is then what it was before the option existed)."""
     from rmpl.env.scene import Arena
 
-    return {
+    st = {
         "format": FORMAT,
         "image_size": task.image_size,
         "camera": {
@@ -308,6 +321,9 @@ def perception_settings(task, *, slots: int, scenes: int, epochs: int, seed: int
         "slots": int(slots),
         "epochs": int(epochs),
     }
+    if init is not None:
+        st["init"] = str(init)
+    return st
 
 
 def resolve_set_perception(
@@ -320,11 +336,14 @@ def resolve_set_perception(
     seed: int = 1,
     root: Path = ROOT,
     progress: bool = True,
+    init_vae: tuple[str, dict] | None = None,
 ) -> tuple[SetPerception, Path]:
     """The cached perception for ``task``'s images (its render settings and obstacle shapes) with
     ``slots`` slots, collected on ``scenes`` scenes of 1..``slots`` obstacles (one start image
     each) and fitted for ``epochs`` epochs; collected and fitted first when missing (minutes:
-    progress bars on stderr). Returns (the network, its directory)."""
+    progress bars on stderr). ``init_vae``: (the VAE's name, its encoder's state dict) to start
+    the conv stack from; the collection is shared with the fresh fit. Returns (the network, its
+    directory)."""
     import fcntl
 
     from rmpl.vision.cache import _key
@@ -332,9 +351,10 @@ def resolve_set_perception(
 
     if scenes < 10 or epochs < 1 or slots < 1:
         raise ValueError(f"set perception: scenes={scenes} (>= 10), epochs={epochs}, slots={slots}")
-    st = perception_settings(task, slots=slots, scenes=scenes, epochs=epochs, seed=seed)
+    init = None if init_vae is None else init_vae[0]
+    st = perception_settings(task, slots=slots, scenes=scenes, epochs=epochs, seed=seed, init=init)
     out = root / f"set_cnn_{task.image_size}px_{_key(st)}"
-    data_st = {k: v for k, v in st.items() if k != "epochs"}
+    data_st = {k: v for k, v in st.items() if k not in ("epochs", "init")}
     data_dir = root / f"data_{task.image_size}px_{_key(data_st)}"
     out.mkdir(parents=True, exist_ok=True)
     with open(out / ".lock", "w") as lock:  # one process fits it; the others wait and load it
@@ -355,7 +375,8 @@ def resolve_set_perception(
             torch.save(data, data_dir / "collection.tmp")
             os.replace(data_dir / "collection.tmp", data_file)
         net, metrics = fit_perception(data, slots=slots, epochs=epochs, seed=seed,
-                                      progress=progress)  # fmt: skip
+                                      progress=progress,
+                                      init_trunk=None if init_vae is None else init_vae[1])  # fmt: skip
         metrics = {"settings": st, "collection": str(data_dir), **metrics}
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
         net.save(out / "model.pt", metrics)
@@ -373,26 +394,43 @@ def format_metrics(metrics: dict) -> str:
     return "\n".join(lines)
 
 
-def perception_settings_from(perception: dict) -> tuple[int, int, int]:
-    """(scenes, epochs, seed) of an ``eval.perception`` config; bad values raise UsageError."""
+INITS = ("fresh", "vae")
+
+
+def perception_settings_from(perception: dict) -> tuple[int, int, int, str]:
+    """(scenes, epochs, seed, init) of an ``eval.perception`` config; bad values raise
+    UsageError."""
     from rmpl.config import UsageError
 
     scenes, epochs, seed = perception["scenes"], perception["epochs"], perception["seed"]
     for name, v, lo in (("scenes", scenes, 10), ("epochs", epochs, 1), ("seed", seed, 0)):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise UsageError(f"eval.perception.{name}={v!r} must be an integer >= {lo}")
-    return scenes, epochs, seed
+    init = perception.get("init", "fresh")
+    if init not in INITS:
+        raise UsageError(f"eval.perception.init={init!r}; allowed: {', '.join(INITS)}")
+    return scenes, epochs, seed, init
 
 
-def perception_for_run(env_cfg: dict, rmp: dict, slots: int, perception: dict, progress=True):
+def perception_for_run(
+    env_cfg: dict, rmp: dict, slots: int, perception: dict, progress=True, vae=None, vae_path=None
+):
     """:func:`resolve_set_perception` for a training run's ``env`` and ``rmp`` config (its images
-    and obstacle shapes: for C, the seen shapes only) and an ``eval.perception`` config."""
+    and obstacle shapes: for C, the seen shapes only) and an ``eval.perception`` config; with
+    ``eval.perception.init=vae`` the conv stack starts from the run's VAE encoder (``vae``, a
+    :class:`rmpl.vision.vae.BetaVAE`, loaded from ``vae_path``)."""
+    from rmpl.config import UsageError
     from rmpl.stack import task_config
 
-    scenes, epochs, seed = perception_settings_from(perception)
+    scenes, epochs, seed, init = perception_settings_from(perception)
+    init_vae = None
+    if init == "vae":
+        if vae is None or vae_path is None:
+            raise UsageError("eval.perception.init=vae needs a run with a VAE (rmpl.eval run=DIR)")
+        init_vae = (Path(vae_path).parent.name, vae.encoder.state_dict())
     task = task_config(env_cfg, pixels=True)
     return resolve_set_perception(task, rmp=rmp, slots=slots, scenes=scenes, epochs=epochs,
-                                  seed=seed, progress=progress)  # fmt: skip
+                                  seed=seed, progress=progress, init_vae=init_vae)  # fmt: skip
 
 
 def _main(cfg, out_dir: Path) -> None:

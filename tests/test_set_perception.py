@@ -84,6 +84,18 @@ def test_the_fit_can_start_from_a_vae_encoder():
     )
 
 
+def test_the_weights_digest_tells_encoders_apart_by_value_name_and_shape():
+    from rmpl.vision.set_perception import weights_digest
+
+    st = {"a.weight": torch.arange(6.0).reshape(2, 3), "a.bias": torch.zeros(2)}
+    d = weights_digest(st)
+    assert weights_digest({k: v.clone() for k, v in reversed(st.items())}) == d
+    changed = dict(st, **{"a.bias": torch.tensor([0.0, 1e-6])})
+    assert weights_digest(changed) != d
+    assert weights_digest({"b.weight": st["a.weight"], "a.bias": st["a.bias"]}) != d
+    assert weights_digest(dict(st, **{"a.weight": st["a.weight"].reshape(3, 2)})) != d
+
+
 def test_the_transform_reads_the_image_and_holds_the_first_reading():
     net = _net(slots=2)
     a, b = _images(1, seed=1)[0], _images(1, seed=2)[0]
@@ -189,6 +201,22 @@ def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeyp
     vae_dir = json.loads((run / "vae.json").read_text())["path"]
     assert m_vae["settings"]["init"] == Path(vae_dir).parent.name
     assert m_vae["collection"] == metrics["collection"] and "init" not in metrics["settings"]
+    assert "init_digest" not in metrics and len(m_vae["init_digest"]) == 16
+    # the VAE pretrained again under the same name: its old CNN is not reused but fitted again
+    from rmpl.vision.vae import load_vae, save_vae
+
+    vae, meta = load_vae(vae_dir)
+    with torch.no_grad():
+        next(vae.encoder.parameters()).add_(0.01)
+    save_vae(vae_dir, vae, meta)
+    stamp_vae = (tmp_path / where_vae / "model.pt").stat().st_mtime_ns
+    assert ev("eval.perception.init=vae", name="vae2")["set_perception"] == [where_vae]
+    m_vae2 = json.loads((tmp_path / where_vae / "metrics.json").read_text())
+    assert m_vae2["init_digest"] != m_vae["init_digest"]
+    assert (tmp_path / where_vae / "model.pt").stat().st_mtime_ns != stamp_vae
+    stamp_vae = (tmp_path / where_vae / "model.pt").stat().st_mtime_ns
+    ev("eval.perception.init=vae", name="vae3")
+    assert (tmp_path / where_vae / "model.pt").stat().st_mtime_ns == stamp_vae  # now it matches
     for bad, msg in (("eval.perception.scenes=5", "eval.perception.scenes=5 must be an integer >= 10"),
                      ("eval.perception.epochs=0", "eval.perception.epochs=0 must be an integer >= 1"),
                      ("eval.perception.init=imagenet", "eval.perception.init='imagenet'; allowed: fresh, vae")):  # fmt: skip

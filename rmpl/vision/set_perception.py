@@ -326,6 +326,26 @@ def perception_settings(
     return st
 
 
+def weights_digest(state: dict) -> str:
+    """A short SHA-256 of a state dict (names, dtypes, shapes and values, in sorted order): what
+    tells two VAE encoders apart when their directory names are the same."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for k in sorted(state):
+        t = state[k].detach().cpu().contiguous()
+        h.update(f"{k}:{t.dtype}:{tuple(t.shape)};".encode())
+        h.update(t.numpy().tobytes() if t.dtype != torch.bfloat16 else t.float().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+def _cached_init_digest(out: Path) -> str | None:
+    try:
+        return json.loads((out / "metrics.json").read_text()).get("init_digest")
+    except (OSError, ValueError):
+        return None
+
+
 def resolve_set_perception(
     task,
     *,
@@ -343,7 +363,9 @@ def resolve_set_perception(
     each) and fitted for ``epochs`` epochs; collected and fitted first when missing (minutes:
     progress bars on stderr). ``init_vae``: (the VAE's name, its encoder's state dict) to start
     the conv stack from; the collection is shared with the fresh fit. Returns (the network, its
-    directory)."""
+    directory). With ``init_vae`` the encoder's :func:`weights_digest` is stored beside the fit;
+    a cached fit whose digest differs (the VAE was pretrained again under the same name) is
+    fitted again, with a line on stderr."""
     import fcntl
 
     from rmpl.vision.cache import _key
@@ -359,8 +381,13 @@ def resolve_set_perception(
     out.mkdir(parents=True, exist_ok=True)
     with open(out / ".lock", "w") as lock:  # one process fits it; the others wait and load it
         fcntl.flock(lock, fcntl.LOCK_EX)
+        digest = None if init_vae is None else weights_digest(init_vae[1])
         if (out / "model.pt").exists():
-            return SetPerception.load(out / "model.pt"), out
+            cached = _cached_init_digest(out)
+            if digest is None or cached == digest:
+                return SetPerception.load(out / "model.pt"), out
+            print(f"[rmpl] {out} was fitted from other weights of {init} (digest {cached}, now "
+                  f"{digest}): fitting it again", file=sys.stderr)  # fmt: skip
         data_file = data_dir / "collection.pt"
         if data_file.exists():
             data = torch.load(data_file, weights_only=True)
@@ -378,6 +405,8 @@ def resolve_set_perception(
                                       progress=progress,
                                       init_trunk=None if init_vae is None else init_vae[1])  # fmt: skip
         metrics = {"settings": st, "collection": str(data_dir), **metrics}
+        if digest is not None:
+            metrics["init_digest"] = digest
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2))
         net.save(out / "model.pt", metrics)
         return net, out

@@ -23,6 +23,10 @@ Shared by the training loop's periodic evaluation and by ``rmpl.eval``. Metrics 
                        at the first observation, the mean over the present obstacles of the
                        distance to the nearest slot, min_k ||p_i - p_hat_k|| (m): the set error,
                        whichever slot holds which obstacle (eval.readout=padded | set_cnn)
+    readout_obstacle_offset_start
+                       at the first observation, per present obstacle, the vector from it to
+                       its nearest slot, p_hat_k* - p_i in the world frame (m, [[dx, dy, dz],
+                       ...]): the direction of that miss (rmpl.studies.readout_errors)
 """
 
 from __future__ import annotations
@@ -69,7 +73,9 @@ class EpisodeStats:
         self._geometry(td)
         with_ro = "goal_hat" in td.keys()
         self.ro_start = readout_errors(td) if with_ro else (None, None)
-        self.ro_miss = readout_miss(td) if with_ro else None
+        off = readout_offsets(td) if with_ro else None
+        self.ro_offsets = None if off is None else off.tolist()
+        self.ro_miss = None if off is None else float(np.linalg.norm(off, axis=1).mean())
 
     def _geometry(self, td):
         q = td["q"].cpu().numpy().astype(np.float64)
@@ -131,6 +137,7 @@ class EpisodeStats:
             "readout_goal_error_start": self.ro_start[0],
             "readout_obstacle_error_start": self.ro_start[1],
             "readout_obstacle_miss_start": self.ro_miss,
+            "readout_obstacle_offset_start": self.ro_offsets,
         }
 
 
@@ -149,18 +156,28 @@ def readout_errors(td: TensorDictBase) -> tuple[float, float | None]:
     return goal, float(err.mean())
 
 
-def readout_miss(td: TensorDictBase) -> float | None:
-    """The mean over the present obstacles of min_k ||p_i - obstacles_hat_k|| (m; None if no
-    obstacle is present) of one unbatched step: the set error of the slots."""
+def readout_offsets(td: TensorDictBase) -> np.ndarray | None:
+    """Per present obstacle i of one unbatched step, ``obstacles_hat_k* - p_i`` with k* =
+    argmin_k ||p_i - obstacles_hat_k|| (its nearest slot), shape (present, 3) in m; None if no
+    obstacle is present."""
     from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
 
-    hat = td["obstacles_hat"].reshape(-1, 3)
+    hat = td["obstacles_hat"].reshape(-1, 3).double()
     ob = td["obstacles"].reshape(MAX_OBSTACLES, OBSTACLE_FEATURES)
     present = ob[:, 0] > 0.5
     if not bool(present.any()):
         return None
-    d = torch.cdist(ob[present, 1:4].double(), hat.double())  # (present, slots)
-    return float(d.min(1).values.mean())
+    p = ob[present, 1:4].double()
+    nearest = torch.cdist(p, hat).argmin(1)  # (present,)
+    return (hat[nearest] - p).cpu().numpy()
+
+
+def readout_miss(td: TensorDictBase) -> float | None:
+    """The mean over the present obstacles of min_k ||p_i - obstacles_hat_k|| (m; None if no
+    obstacle is present) of one unbatched step: the set error of the slots, the mean norm of
+    :func:`readout_offsets`."""
+    off = readout_offsets(td)
+    return None if off is None else float(np.linalg.norm(off, axis=1).mean())
 
 
 def _obstacle_offset(task) -> float:

@@ -52,6 +52,27 @@ def test_bins_partition_the_trials_and_count_outcomes(tmp_path):
     assert (tmp_path / "fig.png").stat().st_size > 0 and (tmp_path / "fig.svg").exists()
 
 
+def test_the_offsets_give_the_bias_and_rms_per_axis_by_outcome(tmp_path, capsys):
+    from rmpl.studies.readout_errors import offset_stats
+
+    path = _eval_json(tmp_path / "a.json", [0.01, 0.02, 0.05], ["success", "success", "failure"],
+                      [False, False, True])  # fmt: skip
+    d = json.loads(path.read_text())
+    offsets = [[[0.0, 0.0, 0.01]], [[0.0, 0.0, -0.03]], [[0.05, 0.0, 0.0], [0.03, 0.0, 0.0]]]
+    for t, o in zip(d["per_trial"], offsets):
+        t["readout_obstacle_offset_start"] = o
+    path.write_text(json.dumps(d))
+    st = offset_stats(load_trials([path]))
+    assert st["all"]["n"] == 4 and st["success"]["n"] == 2 and st["other"]["n"] == 2
+    assert st["success"]["mean"] == pytest.approx([0.0, 0.0, -0.01])
+    assert st["success"]["rms"] == pytest.approx([0.0, 0.0, np.sqrt((0.01**2 + 0.03**2) / 2)])
+    assert st["other"]["mean"] == pytest.approx([0.04, 0.0, 0.0])
+    assert st["all"]["mean"] == pytest.approx([0.02, 0.0, -0.005])
+    main([str(path)])
+    assert "start offset p_hat - p" in capsys.readouterr().out
+    assert offset_stats([{"outcome": "success"}]) == {}
+
+
 def test_files_without_readout_errors_are_one_line_exit_2(tmp_path):
     p = tmp_path / "e.json"
     p.write_text(json.dumps({"per_trial": [{"outcome": "success", "readout_goal_error": None}]}))

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from smoke import compose_cfg, tiny_run
@@ -121,7 +122,7 @@ def test_the_start_miss_is_the_set_error_of_the_slots():
     """readout_obstacle_miss_start: each present obstacle to its nearest slot, whatever the
     slots' order; the slot-wise error of the same reading is not."""
     from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
-    from rmpl.rollout import readout_errors, readout_miss
+    from rmpl.rollout import readout_errors, readout_miss, readout_offsets
 
     ob = torch.zeros(MAX_OBSTACLES, OBSTACLE_FEATURES)
     ob[0, :4] = torch.tensor([1.0, 0.5, 0.0, 0.3])
@@ -133,10 +134,12 @@ def test_the_start_miss_is_the_set_error_of_the_slots():
                            "goal_hat": torch.zeros(3), "goal_pos": torch.zeros(3)}, [])  # fmt: skip
 
     assert readout_miss(td(hat)) == pytest.approx((0.03 + 0.01) / 2)
+    # the vectors from each obstacle to its nearest slot: slot 2 for obstacle 0, slot 0 for 1
+    assert readout_offsets(td(hat)) == pytest.approx(np.array([[0.0, 0.03, 0.0], [0.01, 0.0, 0.0]]))
     assert readout_miss(td(hat[[2, 0, 1]])) == pytest.approx(0.02)
     assert readout_errors(td(hat))[1] > 1.0  # slot 0 is read as the second obstacle
     ob[:, 0] = 0
-    assert readout_miss(td(hat)) is None
+    assert readout_miss(td(hat)) is None and readout_offsets(td(hat)) is None
 
 
 def test_a_collection_of_one_image_per_scene_with_given_counts():

@@ -13,7 +13,11 @@ Where the records carry them (``rmpl.eval`` since session 11), the same for the 
 episode's first observation (``*_start``): the per-episode mean is confounded by the episode's
 length (a collision ends it early, before the arm nears the obstacle), the first one is not.
 
-Also prints the mean error over successes and over the other trials, per file and pooled.
+Also prints the mean error over successes and over the other trials, per file and pooled; and,
+where the records carry ``readout_obstacle_offset_start`` (the vector from each present obstacle
+to its nearest slot at the first observation, ``p_hat - p``), its mean (the bias) and rms per
+world axis over successes and the other trials: whether a miss that costs an episode has a
+direction.
 """
 
 from __future__ import annotations
@@ -27,7 +31,9 @@ from pathlib import Path
 import numpy as np
 
 KEYS = ("readout_obstacle_error", "readout_goal_error")
-START = ("readout_obstacle_error_start", "readout_goal_error_start")  # at the first observation
+START = ("readout_obstacle_error_start", "readout_goal_error_start",
+         "readout_obstacle_miss_start")  # at the first observation  # fmt: skip
+OFFSET = "readout_obstacle_offset_start"
 
 
 def load_trials(paths: list[Path]) -> list[dict]:
@@ -60,6 +66,22 @@ def binned(trials: list[dict], key: str, bins: int) -> list[dict]:
             row[f"{name}_se"] = math.sqrt(p * (1 - p) / n) if n else float("nan")
         rows.append(row)
     return rows
+
+
+def offset_stats(trials: list[dict]) -> dict[str, dict]:
+    """Per group (all, success, other): ``n`` obstacles, and the ``mean`` and ``rms`` of
+    ``p_hat - p`` per world axis (m) over the present obstacles of the trials that carry
+    :data:`OFFSET`. Empty if none does."""
+    out = {}
+    with_off = [t for t in trials if t.get(OFFSET)]
+    for name, keep in (("all", lambda t: True), ("success", lambda t: t["outcome"] == "success"),
+                       ("other", lambda t: t["outcome"] != "success")):  # fmt: skip
+        rows = [o for t in with_off if keep(t) for o in t[OFFSET]]
+        if rows:
+            a = np.asarray(rows, float).reshape(-1, 3)
+            out[name] = {"n": len(a), "mean": a.mean(0).tolist(),
+                         "rms": np.sqrt((a**2).mean(0)).tolist()}  # fmt: skip
+    return out
 
 
 def plot(tables: dict[str, list[dict]], out: Path) -> list[Path]:
@@ -120,6 +142,12 @@ def main(argv: list[str] | None = None) -> None:
             print(f"  {100 * r['lo']:5.2f}-{100 * r['hi']:5.2f} cm  {r['n']:3d}  "
                   f"{r['success']:4.0%} +- {r['success_se']:3.0%}  "
                   f"{r['collision']:4.0%} +- {r['collision_se']:3.0%}")  # fmt: skip
+    stats = offset_stats(trials)
+    if stats:
+        print("\nstart offset p_hat - p (pooled, cm)  n   mean x / y / z        rms x / y / z")
+        for name, v in stats.items():
+            m, r = (" / ".join(f"{100 * c:5.2f}" for c in v[k]) for k in ("mean", "rms"))
+            print(f"  {name:<8} {v['n']:4d}  {m}   {r}")
     if a.out:
         for f in plot(tables, a.out):
             print(f"[rmpl.studies.readout_errors] wrote {f}")

@@ -68,6 +68,12 @@ def test_the_offsets_give_the_bias_and_rms_per_axis_by_outcome(tmp_path, capsys)
     assert st["success"]["rms"] == pytest.approx([0.0, 0.0, np.sqrt((0.01**2 + 0.03**2) / 2)])
     assert st["other"]["mean"] == pytest.approx([0.04, 0.0, 0.0])
     assert st["all"]["mean"] == pytest.approx([0.02, 0.0, -0.005])
+    # along a unit axis: depth is the projection, lateral the rest
+    ax = np.array([0.6, 0.0, 0.8])
+    dep = offset_stats(load_trials([path]), ax)["other"]
+    assert dep["depth_mean"] == pytest.approx(0.6 * 0.04)
+    assert dep["depth_rms"] == pytest.approx(0.6 * np.sqrt((0.05**2 + 0.03**2) / 2))
+    assert dep["lateral_rms"] == pytest.approx(0.8 * np.sqrt((0.05**2 + 0.03**2) / 2))
     main([str(path)])
     assert "start offset p_hat - p" in capsys.readouterr().out
     assert offset_stats([{"outcome": "success"}]) == {}

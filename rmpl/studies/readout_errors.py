@@ -16,8 +16,8 @@ length (a collision ends it early, before the arm nears the obstacle), the first
 Also prints the mean error over successes and over the other trials, per file and pooled; and,
 where the records carry ``readout_obstacle_offset_start`` (the vector from each present obstacle
 to its nearest slot at the first observation, ``p_hat - p``), its mean (the bias) and rms per
-world axis over successes and the other trials: whether a miss that costs an episode has a
-direction.
+world axis over successes and the other trials, and split into the front camera's depth (along
+its optical axis) and the rest: whether a miss that costs an episode has a direction.
 """
 
 from __future__ import annotations
@@ -68,10 +68,21 @@ def binned(trials: list[dict], key: str, bins: int) -> list[dict]:
     return rows
 
 
-def offset_stats(trials: list[dict]) -> dict[str, dict]:
+def camera_axis() -> np.ndarray:
+    """The front camera's optical axis (unit, world frame): from its position to its target."""
+    from rmpl.env.scene import Arena
+
+    a = np.asarray(Arena.FRONT_CAM_TARGET, float) - np.asarray(Arena.FRONT_CAM_POS, float)
+    return a / np.linalg.norm(a)
+
+
+def offset_stats(trials: list[dict], axis: np.ndarray | None = None) -> dict[str, dict]:
     """Per group (all, success, other): ``n`` obstacles, and the ``mean`` and ``rms`` of
     ``p_hat - p`` per world axis (m) over the present obstacles of the trials that carry
-    :data:`OFFSET`. Empty if none does."""
+    :data:`OFFSET`. With a unit ``axis`` (the camera's optical axis), also the offset's component
+    along it, ``e . a`` (``depth_mean``, ``depth_rms``: the error in the camera's depth, positive
+    away from the camera), and the rms of the rest, ``||e - (e . a) a||`` (``lateral_rms``).
+    Empty if no trial carries offsets."""
     out = {}
     with_off = [t for t in trials if t.get(OFFSET)]
     for name, keep in (("all", lambda t: True), ("success", lambda t: t["outcome"] == "success"),
@@ -81,6 +92,12 @@ def offset_stats(trials: list[dict]) -> dict[str, dict]:
             a = np.asarray(rows, float).reshape(-1, 3)
             out[name] = {"n": len(a), "mean": a.mean(0).tolist(),
                          "rms": np.sqrt((a**2).mean(0)).tolist()}  # fmt: skip
+            if axis is not None:
+                depth = a @ axis
+                lateral = np.linalg.norm(a - depth[:, None] * axis, axis=1)
+                out[name].update(depth_mean=float(depth.mean()),
+                                 depth_rms=float(np.sqrt((depth**2).mean())),
+                                 lateral_rms=float(np.sqrt((lateral**2).mean())))  # fmt: skip
     return out
 
 
@@ -142,12 +159,14 @@ def main(argv: list[str] | None = None) -> None:
             print(f"  {100 * r['lo']:5.2f}-{100 * r['hi']:5.2f} cm  {r['n']:3d}  "
                   f"{r['success']:4.0%} +- {r['success_se']:3.0%}  "
                   f"{r['collision']:4.0%} +- {r['collision_se']:3.0%}")  # fmt: skip
-    stats = offset_stats(trials)
+    stats = offset_stats(trials, camera_axis())
     if stats:
-        print("\nstart offset p_hat - p (pooled, cm)  n   mean x / y / z        rms x / y / z")
+        print("\nstart offset p_hat - p (pooled, cm)  n   mean x / y / z        rms x / y / z"
+              "        camera depth mean / rms, lateral rms")  # fmt: skip
         for name, v in stats.items():
             m, r = (" / ".join(f"{100 * c:5.2f}" for c in v[k]) for k in ("mean", "rms"))
-            print(f"  {name:<8} {v['n']:4d}  {m}   {r}")
+            print(f"  {name:<8} {v['n']:4d}  {m}   {r}   {100 * v['depth_mean']:5.2f} / "
+                  f"{100 * v['depth_rms']:4.2f}, {100 * v['lateral_rms']:4.2f}")  # fmt: skip
     if a.out:
         for f in plot(tables, a.out):
             print(f"[rmpl.studies.readout_errors] wrote {f}")

@@ -74,8 +74,23 @@ def test_the_offsets_give_the_bias_and_rms_per_axis_by_outcome(tmp_path, capsys)
     assert dep["depth_mean"] == pytest.approx(0.6 * 0.04)
     assert dep["depth_rms"] == pytest.approx(0.6 * np.sqrt((0.05**2 + 0.03**2) / 2))
     assert dep["lateral_rms"] == pytest.approx(0.8 * np.sqrt((0.05**2 + 0.03**2) / 2))
-    main([str(path)])
+    from rmpl.studies.readout_errors import add_offset_components
+
+    trials = load_trials([path])
+    keys = add_offset_components(trials, ax)
+    assert keys[-1] == "readout_obstacle_offset_start_depth"
+    assert trials[2]["readout_obstacle_offset_start_x"] == pytest.approx(0.04)  # two obstacles
+    assert trials[2]["readout_obstacle_offset_start_depth"] == pytest.approx(0.6 * 0.04)
+    z = binned(trials, "readout_obstacle_offset_start_z", 3)
+    assert [r["n"] for r in z] == [1, 1, 1] and z[0]["success"] == 1.0  # the -3 cm one
+    assert add_offset_components([{"outcome": "success"}], ax) == ()
+    main([str(path), "--offsets-out", str(tmp_path / "off.png")])
     assert "start offset p_hat - p" in capsys.readouterr().out
+    assert (tmp_path / "off.png").stat().st_size > 0 and (tmp_path / "off.svg").exists()
+    bare = _eval_json(tmp_path / "b.json", [0.01], ["success"], [False])
+    with pytest.raises(SystemExit) as e:
+        main([str(bare), "--offsets-out", str(tmp_path / "none.png")])
+    assert e.value.code == 2 and not (tmp_path / "none.png").exists()
     assert offset_stats([{"outcome": "success"}]) == {}
 
 

@@ -1,5 +1,5 @@
-"""``python -m rmpl.studies.readout_errors EVAL_JSON... [--bins 3] [--out PNG]``: do a readout
-policy's failures come with the readout's larger errors?
+"""``python -m rmpl.studies.readout_errors EVAL_JSON... [--bins 3] [--out PNG] [--offsets-out PNG
+[--title T]]``: do a readout policy's failures come with the readout's larger errors?
 
 Each ``eval.json`` is an ``rmpl.eval`` result of a policy trained with ``obs.readout=true``: its
 per-trial records carry ``readout_goal_error`` and ``readout_obstacle_error``, the mean over the
@@ -17,7 +17,8 @@ Also prints the mean error over successes and over the other trials, per file an
 where the records carry ``readout_obstacle_offset_start`` (the vector from each present obstacle
 to its nearest slot at the first observation, ``p_hat - p``), its mean (the bias) and rms per
 world axis over successes and the other trials, and split into the front camera's depth (along
-its optical axis) and the rest: whether a miss that costs an episode has a direction.
+its optical axis) and the rest; its per-trial components (x, y, z, depth) are binned like the
+errors: whether a miss that costs an episode has a direction.
 """
 
 from __future__ import annotations
@@ -76,6 +77,23 @@ def camera_axis() -> np.ndarray:
     return a / np.linalg.norm(a)
 
 
+COMPONENTS = ("x", "y", "z", "depth")
+
+
+def add_offset_components(trials: list[dict], axis: np.ndarray) -> tuple[str, ...]:
+    """Give each trial that carries :data:`OFFSET` the mean over its obstacles of each world
+    component of ``p_hat - p`` and of its camera depth ``e . a`` (m), as keys
+    ``readout_obstacle_offset_start_{x,y,z,depth}``, so that they are binned like the errors.
+    Returns the keys that every trial now carries."""
+    for t in trials:
+        if t.get(OFFSET):
+            a = np.asarray(t[OFFSET], float).reshape(-1, 3)
+            for c, v in zip(COMPONENTS, (*a.mean(0), float((a @ axis).mean()))):
+                t[f"{OFFSET}_{c}"] = float(v)
+    keys = tuple(f"{OFFSET}_{c}" for c in COMPONENTS)
+    return keys if trials and all(keys[0] in t for t in trials) else ()
+
+
 def offset_stats(trials: list[dict], axis: np.ndarray | None = None) -> dict[str, dict]:
     """Per group (all, success, other): ``n`` obstacles, and the ``mean`` and ``rms`` of
     ``p_hat - p`` per world axis (m) over the present obstacles of the trials that carry
@@ -127,6 +145,34 @@ def plot(tables: dict[str, list[dict]], out: Path) -> list[Path]:
     return save_figure(fig, out)
 
 
+def plot_offsets(trials: list[dict], axis: np.ndarray, out: Path, title: str = "") -> list[Path]:
+    """Each present obstacle's start offset as a point: its camera depth error ``e . a`` against
+    the rest's length ``||e - (e . a) a||`` (cm), green where the trial succeeded, red where not."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.6, 4.4))
+    for name, ok, color in (("success", True, "tab:green"), ("other", False, "tab:red")):
+        rows = [o for t in trials if t.get(OFFSET) and (t["outcome"] == "success") == ok
+                for o in t[OFFSET]]  # fmt: skip
+        if rows:
+            a = 100 * np.asarray(rows, float).reshape(-1, 3)
+            depth = a @ axis
+            lateral = np.linalg.norm(a - depth[:, None] * axis, axis=1)
+            ax.scatter(depth, lateral, s=14, color=color, alpha=0.7, label=f"{name} (n={len(a)})")
+    ax.axvline(0, color="0.5", lw=0.8)
+    ax.set_xlabel("camera depth error e . a (cm, > 0: read too far from the camera)")
+    ax.set_ylabel("lateral error (cm)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    from rmpl.studies import save_figure
+
+    return save_figure(fig, out)
+
+
 def _mean(trials, key, ok):
     v = [t[key] for t in trials if (t["outcome"] == "success") == ok]
     return f"{100 * np.mean(v):.2f} cm (n={len(v)})" if v else "-"
@@ -137,6 +183,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("evals", nargs="+", type=Path)
     p.add_argument("--bins", type=int, default=3)
     p.add_argument("--out", type=Path, help="figure path (.png and .svg)")
+    p.add_argument(
+        "--offsets-out",
+        type=Path,
+        help="scatter of the start offsets, camera depth against lateral (.png, .svg)",
+    )
+    p.add_argument("--title", default="", help="title of the offsets scatter")
     a = p.parse_args(argv)
     if a.bins < 1:
         print(f"error: --bins={a.bins}: must be >= 1", file=sys.stderr)
@@ -147,11 +199,12 @@ def main(argv: list[str] | None = None) -> None:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
     print(f"{len(trials)} trials from {len(a.evals)} file(s)")
+    components = add_offset_components(trials, camera_axis())
     for f in sorted({t["file"] for t in trials}) + ["pooled"]:
         ts = trials if f == "pooled" else [t for t in trials if t["file"] == f]
         for key in KEYS + tuple(k for k in START if all(t.get(k) is not None for t in ts)):
             print(f"  {f}: {key}: success {_mean(ts, key, True)}, other {_mean(ts, key, False)}")
-    keys = KEYS + tuple(k for k in START if all(t.get(k) is not None for t in trials))
+    keys = KEYS + tuple(k for k in START if all(t.get(k) is not None for t in trials)) + components
     tables = {key: binned(trials, key, a.bins) for key in keys}
     for key, rows in tables.items():
         print(f"\n{key} (pooled)   n   success     collision")
@@ -169,6 +222,13 @@ def main(argv: list[str] | None = None) -> None:
                   f"{100 * v['depth_rms']:4.2f}, {100 * v['lateral_rms']:4.2f}")  # fmt: skip
     if a.out:
         for f in plot(tables, a.out):
+            print(f"[rmpl.studies.readout_errors] wrote {f}")
+    if a.offsets_out:
+        if not stats:
+            print("error: --offsets-out: no trial carries readout_obstacle_offset_start",
+                  file=sys.stderr)  # fmt: skip
+            raise SystemExit(2)
+        for f in plot_offsets(trials, camera_axis(), a.offsets_out, a.title):
             print(f"[rmpl.studies.readout_errors] wrote {f}")
 
 

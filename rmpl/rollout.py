@@ -73,9 +73,9 @@ class EpisodeStats:
         self._geometry(td)
         with_ro = "goal_hat" in td.keys()
         self.ro_start = readout_errors(td) if with_ro else (None, None)
+        self.ro_miss = readout_miss(td) if with_ro else None
         off = readout_offsets(td) if with_ro else None
         self.ro_offsets = None if off is None else off.tolist()
-        self.ro_miss = None if off is None else float(np.linalg.norm(off, axis=1).mean())
 
     def _geometry(self, td):
         q = td["q"].cpu().numpy().astype(np.float64)

@@ -89,8 +89,17 @@ def test_the_offsets_give_the_bias_and_rms_per_axis_by_outcome(tmp_path, capsys)
     assert (tmp_path / "off.png").stat().st_size > 0 and (tmp_path / "off.svg").exists()
     bare = _eval_json(tmp_path / "b.json", [0.01], ["success"], [False])
     with pytest.raises(SystemExit) as e:
-        main([str(bare), "--offsets-out", str(tmp_path / "none.png")])
+        main(
+            [
+                str(bare),
+                "--out",
+                str(tmp_path / "bins.png"),
+                "--offsets-out",
+                str(tmp_path / "none.png"),
+            ]
+        )
     assert e.value.code == 2 and not (tmp_path / "none.png").exists()
+    assert not (tmp_path / "bins.png").exists()  # refused before any output
     assert offset_stats([{"outcome": "success"}]) == {}
 
 

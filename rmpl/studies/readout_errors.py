@@ -80,6 +80,12 @@ def camera_axis() -> np.ndarray:
 COMPONENTS = ("x", "y", "z", "depth")
 
 
+def depth_lateral(e: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Offsets ``e`` (n, 3) split along a unit ``axis``: ``(e . a, ||e - (e . a) a||)``."""
+    depth = e @ axis
+    return depth, np.linalg.norm(e - depth[:, None] * axis, axis=1)
+
+
 def add_offset_components(trials: list[dict], axis: np.ndarray) -> tuple[str, ...]:
     """Give each trial that carries :data:`OFFSET` the mean over its obstacles of each world
     component of ``p_hat - p`` and of its camera depth ``e . a`` (m), as keys
@@ -111,8 +117,7 @@ def offset_stats(trials: list[dict], axis: np.ndarray | None = None) -> dict[str
             out[name] = {"n": len(a), "mean": a.mean(0).tolist(),
                          "rms": np.sqrt((a**2).mean(0)).tolist()}  # fmt: skip
             if axis is not None:
-                depth = a @ axis
-                lateral = np.linalg.norm(a - depth[:, None] * axis, axis=1)
+                depth, lateral = depth_lateral(a, axis)
                 out[name].update(depth_mean=float(depth.mean()),
                                  depth_rms=float(np.sqrt((depth**2).mean())),
                                  lateral_rms=float(np.sqrt((lateral**2).mean())))  # fmt: skip
@@ -159,8 +164,7 @@ def plot_offsets(trials: list[dict], axis: np.ndarray, out: Path, title: str = "
                 for o in t[OFFSET]]  # fmt: skip
         if rows:
             a = 100 * np.asarray(rows, float).reshape(-1, 3)
-            depth = a @ axis
-            lateral = np.linalg.norm(a - depth[:, None] * axis, axis=1)
+            depth, lateral = depth_lateral(a, axis)
             ax.scatter(depth, lateral, s=14, color=color, alpha=0.7, label=f"{name} (n={len(a)})")
     ax.axvline(0, color="0.5", lw=0.8)
     ax.set_xlabel("camera depth error e . a (cm, > 0: read too far from the camera)")
@@ -198,6 +202,10 @@ def main(argv: list[str] | None = None) -> None:
     except (OSError, ValueError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
+    if a.offsets_out and not any(t.get(OFFSET) for t in trials):
+        print(f"error: --offsets-out: no trial carries {OFFSET} (rmpl.eval since session 25)",
+              file=sys.stderr)  # fmt: skip
+        raise SystemExit(2)
     print(f"{len(trials)} trials from {len(a.evals)} file(s)")
     components = add_offset_components(trials, camera_axis())
     for f in sorted({t["file"] for t in trials}) + ["pooled"]:
@@ -224,10 +232,6 @@ def main(argv: list[str] | None = None) -> None:
         for f in plot(tables, a.out):
             print(f"[rmpl.studies.readout_errors] wrote {f}")
     if a.offsets_out:
-        if not stats:
-            print("error: --offsets-out: no trial carries readout_obstacle_offset_start",
-                  file=sys.stderr)  # fmt: skip
-            raise SystemExit(2)
         for f in plot_offsets(trials, camera_axis(), a.offsets_out, a.title):
             print(f"[rmpl.studies.readout_errors] wrote {f}")
 

@@ -339,10 +339,12 @@ def weights_digest(state: dict) -> str:
     return h.hexdigest()[:16]
 
 
-def _cached_init_digest(out: Path) -> str | None:
+def _cached_init_digest(path: Path) -> str | None:
+    """The encoder digest saved inside a cached ``model.pt`` (with its weights, in one atomic
+    write), or None."""
     try:
-        return json.loads((out / "metrics.json").read_text()).get("init_digest")
-    except (OSError, ValueError):
+        return torch.load(path, map_location="cpu", weights_only=True)["metrics"].get("init_digest")
+    except Exception:  # noqa: BLE001 -- unreadable: fitted again, as for a missing digest
         return None
 
 
@@ -383,7 +385,7 @@ def resolve_set_perception(
         fcntl.flock(lock, fcntl.LOCK_EX)
         digest = None if init_vae is None else weights_digest(init_vae[1])
         if (out / "model.pt").exists():
-            cached = _cached_init_digest(out)
+            cached = None if digest is None else _cached_init_digest(out / "model.pt")
             if digest is None or cached == digest:
                 return SetPerception.load(out / "model.pt"), out
             print(f"[rmpl] {out} was fitted from other weights of {init} (digest {cached}, now "

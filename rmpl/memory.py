@@ -8,8 +8,10 @@ Prioritized experience replay (Schaul et al. 2016), TorchRL's ``PrioritizedSampl
 A sampled batch carries ``"index"`` and ``w_i`` as ``"priority_weight"``; after an update the
 learner writes ``|delta_i|`` under ``"td_error"`` (see :mod:`rmpl.loss`) and calls
 ``buffer.update_tensordict_priority(batch)``. New transitions enter with the largest priority
-seen so far (1 before any update), so each is likely to be replayed at least once. ``beta`` is
-annealed towards 1 over training with :func:`set_beta` / :func:`anneal_beta`.
+seen so far (1 before any update), so each is likely to be replayed at least once. Training
+keeps ``beta`` at ``algo.beta`` (0.4) unless ``algo.beta_end`` is set; then it is annealed
+linearly with :func:`anneal_beta` (``rmpl.train.per_beta_schedule``), as the PER paper does
+towards 1.
 
 The buffer stores whatever tensordict is extended (the training loop leaves pixels out).
 Checkpoints: ``buffer.state_dict()`` / ``load_state_dict()`` (in memory, priorities included) or

@@ -289,6 +289,7 @@ def run_batched(tr, books, *, label_online: bool, q_ramp: int) -> None:
                 store.push(i, ti, label[i] if label is not None else None)
             store.flush(force=any(done) or tr.step >= total)
             tr.clock.lap("store")
+            tr.anneal_per_beta()
             if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
                 if q_ramp > 0:
                     tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)

@@ -88,8 +88,31 @@ def check_train_config(cfg: DictConfig) -> None:
             f"device={cfg.device} but no CUDA device is available here; use device=cpu"
         )
     check_collector_config(cfg)
+    per_beta_schedule(a)
     readout_training_source(cfg.obs)
     training_obstacle_noise(cfg.obs)
+
+
+def per_beta_schedule(a: DictConfig) -> tuple[float, float, int] | None:
+    """``(beta0, beta1, steps)`` of PER's importance-sampling exponent, checked, or ``None``
+    when it stays at ``algo.beta`` (the default, ``algo.beta_end=null``). Set, ``beta`` goes
+    linearly from ``algo.beta`` to ``algo.beta_end`` over ``algo.beta_anneal_steps`` env steps
+    counted from the first RL step (Schaul et al. 2016 anneal it to 1; :func:`rmpl.memory.anneal_beta`).
+    Like the exploration schedule it does not depend on ``trainer.total_steps``, so extending a
+    run is the same training as one longer run."""
+    b0, b1 = a.beta, a.get("beta_end")
+    if not isinstance(b0, float | int) or isinstance(b0, bool) or not 0 <= b0 <= 1:
+        raise UsageError(f"algo.beta={b0!r} must be a number in [0, 1]")
+    if b1 is None:
+        return None
+    if not isinstance(b1, float | int) or isinstance(b1, bool) or not 0 <= b1 <= 1:
+        raise UsageError(f"algo.beta_end={b1!r} must be a number in [0, 1] (or null: fixed beta)")
+    if not a.prioritized:
+        raise UsageError(f"algo.beta_end={b1} needs algo.prioritized=true")
+    n = a.get("beta_anneal_steps")
+    if not isinstance(n, int) or isinstance(n, bool) or n <= 0:
+        raise UsageError(f"algo.beta_anneal_steps={n!r} must be a positive integer")
+    return float(b0), float(b1), n
 
 
 def training_obstacle_noise(obs: DictConfig) -> float:
@@ -383,6 +406,7 @@ class Trainer:
             capacity=a.replay_size, prioritized=a.prioritized, alpha=a.alpha, beta=a.beta,
             batch_size=a.batch_size, device=cfg.device,
         )  # fmt: skip
+        self.beta_schedule = per_beta_schedule(a)
         self.replay_keys = list(REPLAY_KEYS)
         if self.critic_key != "observation":
             self.replay_keys += [self.critic_key, ("next", self.critic_key)]
@@ -434,6 +458,14 @@ class Trainer:
                 )
             self.replay.loads(rdir)
         set_rng_state(self.env, s["rng"])
+
+    def anneal_per_beta(self) -> None:
+        """Set PER's beta for the current step (:func:`per_beta_schedule`; no-op when fixed)."""
+        if self.beta_schedule is not None:
+            from rmpl.memory import anneal_beta
+
+            b0, b1, n = self.beta_schedule
+            anneal_beta(self.replay, self.step - self.rl_start, n, beta0=b0, beta1=b1)
 
     # ------------------------------------------------------------------ pieces of the loop
     def _store(self, td: TensorDictBase, demo_action: torch.Tensor | None) -> None:
@@ -582,8 +614,13 @@ class Trainer:
 
 
 def replay_stats(replay) -> dict[str, float]:
-    """Size, and for PER the mean / max stored priority p_i = (|delta_i| + eps)^alpha."""
+    """Size, and for PER beta and the mean / max stored priority p_i = (|delta_i| + eps)^alpha."""
+    from rmpl.memory import get_beta
+
     out = {"size": float(len(replay))}
+    beta = get_beta(replay)
+    if beta is not None:
+        out["beta"] = beta
     sampler = getattr(replay, "_sampler", None)
     tree = getattr(sampler, "_sum_tree", None)
     n = len(replay)
@@ -852,6 +889,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             tr.explore.step(1)
             bar.update(1)
             tr.clock.lap("store")
+            tr.anneal_per_beta()
             if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
                 if q_ramp > 0:  # the value term of the actor loss comes in linearly
                     tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)

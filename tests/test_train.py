@@ -383,3 +383,41 @@ def test_periodic_evaluations_do_not_change_the_run(tmp_path):
     pa = load_checkpoint(tmp_path / "often" / "checkpoint.pt")["actor"]
     pb = load_checkpoint(tmp_path / "once" / "checkpoint.pt")["actor"]
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def _logged(run: Path, name: str) -> list[tuple[float, float]]:
+    rows = (run / "logs" / "scalars" / name).read_text().strip().splitlines()
+    return [(float(a), float(b)) for a, b in (r.split(",")[:2] for r in rows)]
+
+
+@pytest.mark.parametrize("num_envs", [1, 2])
+def test_per_beta_stays_fixed_by_default_and_anneals_when_asked(tmp_path, num_envs):
+    envs = f"collector.num_envs={num_envs}"
+    if (
+        num_envs == 1
+    ):  # the batched loop (rmpl/parallel.py) only for the schedule: its workers are slow to start
+        train(_cfg(envs), tmp_path / "fixed")
+        fixed = _logged(tmp_path / "fixed", "replay/beta.csv")
+        assert fixed and all(b == pytest.approx(0.4) for _, b in fixed)
+    train(_cfg(envs, "algo.beta_end=1.0", "algo.beta_anneal_steps=200"), tmp_path / "anneal")
+    rl_start = load_checkpoint(tmp_path / "anneal" / "checkpoint.pt")["rl_start"]
+    rows = _logged(tmp_path / "anneal", "replay/beta.csv")
+    for step, b in rows:  # set every env step, logged after episodes: on the line
+        want = 0.4 + 0.6 * min(max(step - rl_start, 0) / 200, 1.0)
+        assert b == pytest.approx(want, abs=1e-6), (step, b)
+    assert rows[-1][1] > rows[0][1] and max(b for _, b in rows) <= 1.0
+
+
+@pytest.mark.parametrize(
+    ("override", "match"),
+    [
+        ("algo.beta_end=1.5", "algo.beta_end=1.5 must be a number in"),
+        ("algo.beta_anneal_steps=0", "algo.beta_anneal_steps=0 must be a positive integer"),
+        ("algo.prioritized=false", "needs algo.prioritized=true"),
+    ],
+)
+def test_bad_per_beta_schedules_are_refused(tmp_path, override, match):
+    extra = ("algo.beta_end=1.0", override) if "beta_end" not in override else (override,)
+    with pytest.raises(UsageError, match=match):
+        train(_cfg(*extra), tmp_path)
+    assert not (tmp_path / "checkpoint.pt").exists()

@@ -16,7 +16,9 @@ sigma_anneal_steps: 100000
 replay_size: 300000
 prioritized: true
 alpha: 0.6
-beta: 0.4
+beta: 0.4                  # PER importance-sampling exponent; fixed unless beta_end is set
+beta_end: null             # e.g. 1.0: anneal beta linearly to it (Schaul et al. 2016)
+beta_anneal_steps: 100000  # env steps from the first RL step over which beta reaches beta_end
 n_step: 1
 utd: 1                     # gradient updates per update round
 update_every: 1            # env steps per update round (update-to-data ratio = utd / update_every)

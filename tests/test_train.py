@@ -393,9 +393,8 @@ def _logged(run: Path, name: str) -> list[tuple[float, float]]:
 @pytest.mark.parametrize("num_envs", [1, 2])
 def test_per_beta_stays_fixed_by_default_and_anneals_when_asked(tmp_path, num_envs):
     envs = f"collector.num_envs={num_envs}"
-    if (
-        num_envs == 1
-    ):  # the batched loop (rmpl/parallel.py) only for the schedule: its workers are slow to start
+    # the batched loop (rmpl/parallel.py) only for the schedule: its workers are slow to start
+    if num_envs == 1:
         train(_cfg(envs), tmp_path / "fixed")
         fixed = _logged(tmp_path / "fixed", "replay/beta.csv")
         assert fixed and all(b == pytest.approx(0.4) for _, b in fixed)

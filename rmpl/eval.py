@@ -348,6 +348,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     clr = cfg.eval.get("clearance_radius")
     if clr is not None and (isinstance(clr, bool) or not isinstance(clr, (int, float)) or clr <= 0):
         raise UsageError(f"eval.clearance_radius={clr} must be > 0 (metres) or null")
+    # a deployment margin along the camera's ray for the perceived spheres (PerceivedObstacles)
+    margin = cfg.eval.get("depth_margin", 0.0)
+    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not margin >= 0:
+        raise UsageError(f"eval.depth_margin={margin} must be >= 0 (metres)")
+    margin = float(margin)
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -374,6 +379,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         raise UsageError(
             "eval.clearance_radius needs policy=learned trained with obs.readout=true and "
             "obs.obstacle_features=clearance (it sizes the spheres at the readout's positions)"
+        )
+    if margin and leaf != "readout" and not (cfg.policy == "learned" and all(clearance_runs)):
+        raise UsageError(
+            "eval.depth_margin needs spheres at perceived positions: eval.collision_leaf=readout, "
+            "or policy=learned trained with obs.readout=true and obs.obstacle_features=clearance"
         )
     if readout_src == "padded":  # the same VAE's readout refitted on 1..n obstacles
         sources = [(p, st, tc, v, padded_readout(st, v, ro)) for p, st, tc, v, ro in sources]
@@ -424,6 +434,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 readout=readout,
                 readout_truth=readout_src.startswith("truth"),
                 perceived_radius=radius if leaf == "readout" else None,
+                depth_margin=margin,
                 # first: hold the positions read at the first step; truth_repeat|ordered: empty
                 # slots read copies of present obstacles, not zeros
                 readout_hold=readout_src in ("first", "set_cnn"),
@@ -462,6 +473,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         result["set_perception"] = sorted(set(perceptions))
     if clr is not None:
         result["clearance_radius"] = float(clr)
+    if margin:
+        result["depth_margin"] = margin
     if leaf != "none":
         result["collision_leaf"] = leaf
         if leaf == "readout":

@@ -222,7 +222,7 @@ class ClearanceFeatures(Transform):
 
         out = np.zeros((len(self.groups), 4))
         out[:, 0] = self.c_max
-        ob = obstacles.reshape(MAX_OBSTACLES, OBSTACLE_FEATURES)
+        ob = obstacles.reshape(-1, OBSTACLE_FEATURES)  # MAX_OBSTACLES rows, or more
         ob = ob[ob[:, 0] > 0.5]
         if len(ob):
             d, n = obstacle_distance(self.points.positions(q), ob)
@@ -301,6 +301,7 @@ def observation_transforms(
     clearance_radius: float = 0.06,
     readout_hold: bool = False,
     readout_padding: str = "zeros",
+    depth_margin: float = 0.0,
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -315,7 +316,8 @@ def observation_transforms(
     ``obstacle_features="clearance"`` (state, or vision with a readout):
     :class:`ClearanceFeatures` in place of the obstacle slots; with vision it is
     measured to spheres of ``clearance_radius`` m at the readout's positions
-    (:class:`rmpl.vision.readout.PerceivedObstacles`, key ``"obstacles_seen"``)."""
+    (:class:`rmpl.vision.readout.PerceivedObstacles`, key ``"obstacles_seen"``; ``depth_margin``
+    m: each a row of spheres along the camera's ray, a deployment margin)."""
     from rmpl.config import UsageError
 
     if obstacle_padding not in ("zeros", "repeat"):
@@ -361,7 +363,7 @@ def observation_transforms(
             kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
             readout_truth=readout_truth, readout_noise=readout_noise, noise_seed=noise_seed,
             actor_latent=actor_latent, obstacle_features=obstacle_features,
-            clearance_radius=clearance_radius,
+            clearance_radius=clearance_radius, depth_margin=depth_margin,
         )  # fmt: skip
         # the critic's state carries the relative features whatever ``relative`` says (for vision
         # it has no meaning): they were the better state input (docs/learning.md)
@@ -413,7 +415,9 @@ def observation_transforms(
 
                 seen = "obstacles_seen"
                 pre += [
-                    PerceivedObstacles(readout.num_slots, clearance_radius, out_key=seen),
+                    PerceivedObstacles(
+                        readout.num_slots, clearance_radius, out_key=seen, depth_margin=depth_margin
+                    ),
                     ClearanceFeatures(seen),
                 ]
                 keys += ["goal_hat", "goal_hat_rel", "obstacle_clearance"]

@@ -113,6 +113,7 @@ def make_stack(
     clearance_radius: float = 0.06,
     readout_hold: bool = False,
     readout_padding: str = "zeros",
+    depth_margin: float = 0.0,
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -130,7 +131,9 @@ def make_stack(
     ``readout_hold``, ``readout_padding``: :class:`rmpl.vision.readout.LatentReadoutTransform`'s
     ``hold`` and ``padding``) (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with
     ``rmp["collision"]`` and a readout): the collision leaf avoids spheres of that radius at the readout's positions
-    (:class:`rmpl.vision.readout.PerceivedObstacles`) instead of the simulator's obstacles."""
+    (:class:`rmpl.vision.readout.PerceivedObstacles`) instead of the simulator's obstacles;
+    ``depth_margin`` (m) stretches each perceived sphere, the leaf's and the clearance
+    features', along the front camera's ray (a deployment margin; ``eval.depth_margin``)."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -153,12 +156,14 @@ def make_stack(
         readout_truth=readout_truth, readout_noise=readout_noise,
         obstacle_features=obstacle_features, actor_latent=actor_latent,
         clearance_radius=clearance_radius, readout_hold=readout_hold,
-        readout_padding=readout_padding,
+        readout_padding=readout_padding, depth_margin=depth_margin,
     )  # fmt: skip
     if perceived:
         from rmpl.vision.readout import PerceivedObstacles
 
-        transforms.append(PerceivedObstacles(readout.num_slots, perceived_radius))
+        transforms.append(
+            PerceivedObstacles(readout.num_slots, perceived_radius, depth_margin=depth_margin)
+        )
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":
         from torchrl.envs import DeviceCastTransform

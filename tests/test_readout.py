@@ -465,11 +465,63 @@ def test_perceived_obstacles_feed_the_collision_leaf(tmp_path):
         assert torch.allclose(td["next", "rmp", "collision"][i].double(), seen, atol=1e-5)
         if i == 0:
             assert not torch.allclose(seen, true, atol=1e-5)  # the readout is not the truth
+    # a depth margin reaches the leaf's spheres too: 5 on the camera's ray through the reading
+    deep = make_stack(task, rmp=rmp, obs_kind="vision", relative=False, vae=vae, readout=ro,
+                      perceived_radius=0.05, depth_margin=0.05).rollout(1)  # fmt: skip
+    rows = deep["obstacles_perceived"][0].view(-1, OBSTACLE_FEATURES)
+    assert rows.shape[0] == 5 and torch.all(rows[:, 0] == 1)
+    assert torch.allclose(rows[2, 1:4], deep["obstacles_hat"][0], atol=1e-6)
     with pytest.raises(ValueError, match="perceived obstacles need a readout"):
         make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
                    readout=ro, perceived_radius=0.05)  # fmt: skip
     with pytest.raises(ValueError, match="perceived obstacles"):
         PerceivedObstacles(1, 0.0)
+
+
+def _segment_distance(p, a, b):
+    """Distance from points p (k, 3) to the segment [a, b] (the capsule's axis), numerically."""
+    t = np.clip(((p - a) @ (b - a)) / ((b - a) @ (b - a)), 0.0, 1.0)
+    return np.linalg.norm(p - (a + t[:, None] * (b - a)), axis=1)
+
+
+def test_a_depth_margin_stretches_each_perceived_sphere_along_the_camera_ray():
+    """eval.depth_margin: each slot's sphere becomes a row of spheres on the line from the camera
+    through the perceived position, out to +-L; the distance to the row is the capsule's distance
+    to within the docstring's 0.032 radius, and never less; L = 0 is the single sphere."""
+    from tensordict import TensorDict
+
+    from rmpl.env.scene import Arena
+    from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, SHAPES
+    from rmpl.rmp.collision import obstacle_distance
+    from rmpl.vision.readout import PerceivedObstacles
+
+    hat = torch.tensor([[0.5, 0.1, 0.35, 0.4, -0.2, 0.5]])
+    one = PerceivedObstacles(2, 0.06)._call(TensorDict({"obstacles_hat": hat}, [1]))
+    rows = one["obstacles_perceived"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
+    assert torch.equal(rows[:2, 1:4], hat.view(2, 3)) and torch.all(rows[2] == 0)
+    L, r = 0.07, 0.06
+    tr = PerceivedObstacles(2, r, depth_margin=L)
+    assert tr.per_slot == 2 * 3 + 1  # ceil(2 L / r) = 3 on either side of p_hat
+    out = tr._call(TensorDict({"obstacles_hat": hat}, [1]))["obstacles_perceived"].view(-1, 10)
+    assert out.shape[0] == 14 and torch.all(out[:, 0] == 1) and torch.all(out[:, 4:7] == r)
+    assert torch.all(out[:, 7 + SHAPES.index("sphere")] == 1)
+    cam = np.asarray(Arena.FRONT_CAM_POS)
+    rng = np.random.default_rng(0)
+    for s in range(2):
+        c = out[7 * s : 7 * s + 7, 1:4].double().numpy()
+        p = hat.view(2, 3)[s].double().numpy()
+        u = (p - cam) / np.linalg.norm(p - cam)
+        assert np.allclose(np.cross(c - cam, u), 0, atol=1e-6)  # on the camera's ray through p
+        assert np.allclose((c - p) @ u, np.linspace(-L, L, 7), atol=1e-6)
+        assert np.allclose(c[3], p, atol=1e-7)
+        pts = p + rng.uniform(-0.2, 0.2, size=(400, 3))
+        d, _ = obstacle_distance(pts, out[7 * s : 7 * s + 7].double().numpy())
+        row = d.min(axis=1)
+        capsule = _segment_distance(pts, p - L * u, p + L * u) - r
+        assert np.all(row >= capsule - 1e-6) and np.all(row <= capsule + 0.032 * r)  # float32
+        assert np.abs(row - capsule).max() > 1e-4  # the ripple is real, and inside the bound
+    with pytest.raises(ValueError, match="depth margin -0.01"):
+        PerceivedObstacles(1, 0.06, depth_margin=-0.01)
 
 
 def test_clearance_on_the_readout_measures_the_arm_to_spheres_at_its_positions():
@@ -543,3 +595,13 @@ def test_the_clearance_radius_is_a_deployment_setting(tmp_path):
             trials(bad, name="bad")
     with pytest.raises(UsageError, match="eval.clearance_radius needs policy=learned"):
         trials("eval.clearance_radius=0.1", "policy=zero", name="bad")
+    # eval.depth_margin stretches the same spheres along the camera's ray (0: the sphere itself)
+    flat, flat_trials = trials("eval.depth_margin=0", name="flat")
+    deep, deep_trials = trials("eval.depth_margin=0.3", name="deep")
+    assert flat_trials == own_trials and "depth_margin" not in flat
+    assert deep["depth_margin"] == 0.3 and deep_trials != own_trials
+    for bad, shown in (("-0.05", "-0.05"), ("true", "True"), ("far", "far")):
+        with pytest.raises(UsageError, match=re.escape(f"eval.depth_margin={shown} must be >= 0")):
+            trials(f"eval.depth_margin={bad}", name="bad")
+    with pytest.raises(UsageError, match="eval.depth_margin needs spheres at perceived"):
+        trials("eval.depth_margin=0.1", "policy=zero", name="bad")

@@ -22,6 +22,10 @@ clearance_radius: null     # m: a policy trained with obs.obstacle_features=clea
                            # measures its clearance to spheres of this radius at the readout's
                            # positions (a deployment margin for the readout's error; null: the
                            # training run's obs.clearance_radius; not the paper's)
+depth_margin: 0.0          # m: each sphere at a perceived position (the clearance features' and the
+                           # readout leaf's) becomes a row of spheres along the front camera's ray,
+                           # +-depth_margin about it: a deployment margin for the perception's depth
+                           # error (rmpl/vision/readout.py PerceivedObstacles; not the paper's)
 perception:                # eval.readout=set_cnn's CNN (cached in outputs/perception; made when missing)
   scenes: 40000            # scenes of 1..K obstacles in its collection, one start image each
   epochs: 10

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import math
 import os
 import pickle
 import zipfile
@@ -352,32 +353,77 @@ class LatentReadoutTransform(Transform):
 
 class PerceivedObstacles(Transform):
     """``obstacles_hat`` (3 n) -> ``obstacles_perceived`` (the env's obstacle-state layout,
-    ``MAX_OBSTACLES`` x ``[active, position, half extents, one-hot shape]``): each readout slot as
-    a sphere of a fixed ``radius`` at the position read off z, for the analytic collision leaf
+    rows of ``[active, position, half extents, one-hot shape]``): each readout slot as a sphere
+    of a fixed ``radius`` at the position read off z, for the analytic collision leaf
     (:mod:`rmpl.rmp.collision`) to avoid what the camera saw (``eval.collision_leaf=readout``;
-    not the paper's). The readout gives no size or shape, so every slot is the same sphere::
+    not the paper's), or for the clearance features (:class:`rmpl.obs.ClearanceFeatures`). The
+    readout gives no size or shape, so every slot is the same sphere::
 
         obstacles_perceived_s = [1, obstacles_hat_s, radius (3), one-hot(sphere)]   s < n
         obstacles_perceived_s = 0                                                    s >= n
+
+    ``depth_margin`` ``L`` (m; ``eval.depth_margin``, a deployment margin): a single camera
+    places an object worst along its own ray (sessions 25 and 27, docs/results.md), so each
+    slot instead becomes a row of ``m`` spheres along the ray from the camera ``c`` through
+    ``p_hat``, out to ``L`` on either side::
+
+        u   = (p_hat - c) / |p_hat - c|
+        p_j = p_hat + t_j u,    t_j = -L + 2 L j / (m - 1),   j = 0 .. m - 1
+        m   = 2 ceil(2 L / radius) + 1      (spacing s = 2 L / (m - 1) <= radius / 2)
+
+    The union of the spheres lies inside the capsule of the same radius around the segment
+    ``[p_hat - L u, p_hat + L u]`` and contains every point of it deeper than
+    ``radius - sqrt(radius^2 - s^2 / 4) <= 0.032 radius``, so a distance to the row is the
+    capsule's distance to within that (tests/test_readout.py). ``L = 0`` is the single sphere.
+    The rows are the slots' ``m`` spheres in slot order, zero-padded to at least
+    ``MAX_OBSTACLES`` rows (consumers read ``(-1, OBSTACLE_FEATURES)``).
     """
 
-    def __init__(self, num_slots: int, radius: float, out_key: str = "obstacles_perceived"):
+    def __init__(
+        self,
+        num_slots: int,
+        radius: float,
+        out_key: str = "obstacles_perceived",
+        depth_margin: float = 0.0,
+        camera_pos=None,
+    ):
+        from rmpl.env.scene import Arena
         from rmpl.env.task import MAX_OBSTACLES
 
-        if not 0 < num_slots <= MAX_OBSTACLES or not radius > 0:
-            raise ValueError(f"perceived obstacles: {num_slots} slots of radius {radius} m")
+        if not 0 < num_slots <= MAX_OBSTACLES or not radius > 0 or not depth_margin >= 0:
+            raise ValueError(
+                f"perceived obstacles: {num_slots} slots of radius {radius} m, depth margin "
+                f"{depth_margin} m"
+            )
         super().__init__(in_keys=["obstacles_hat"], out_keys=[out_key])
         self.num_slots, self.radius = int(num_slots), float(radius)
+        self.depth_margin = float(depth_margin)
+        self.per_slot = 2 * math.ceil(2 * self.depth_margin / self.radius) + 1
+        self.rows = max(MAX_OBSTACLES, self.num_slots * self.per_slot)
+        cam = Arena.FRONT_CAM_POS if camera_pos is None else camera_pos
+        self.register_buffer("camera_pos", torch.as_tensor(cam, dtype=torch.float32))
+        t = torch.linspace(-self.depth_margin, self.depth_margin, self.per_slot)
+        self.register_buffer("ray_steps", t if self.per_slot > 1 else torch.zeros(1))
+
+    def centres(self, pos: torch.Tensor) -> torch.Tensor:
+        """(..., n, 3) slot positions -> (..., n * m, 3) sphere centres (class docstring)."""
+        if self.per_slot == 1:
+            return pos
+        ray = pos - self.camera_pos.to(pos)
+        u = ray / ray.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        c = pos[..., None, :] + self.ray_steps.to(pos)[:, None] * u[..., None, :]
+        return c.flatten(-3, -2)
 
     def _call(self, td: TensorDictBase) -> TensorDictBase:
-        from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, SHAPES
+        from rmpl.env.task import OBSTACLE_FEATURES, SHAPES
 
-        pos = td.get("obstacles_hat").unflatten(-1, (self.num_slots, 3))
-        out = pos.new_zeros(*pos.shape[:-2], MAX_OBSTACLES, OBSTACLE_FEATURES)
-        out[..., : self.num_slots, 0] = 1.0
-        out[..., : self.num_slots, 1:4] = pos
-        out[..., : self.num_slots, 4:7] = self.radius
-        out[..., : self.num_slots, 7 + SHAPES.index("sphere")] = 1.0
+        centres = self.centres(td.get("obstacles_hat").unflatten(-1, (self.num_slots, 3)))
+        k = centres.shape[-2]
+        out = centres.new_zeros(*centres.shape[:-2], self.rows, OBSTACLE_FEATURES)
+        out[..., :k, 0] = 1.0
+        out[..., :k, 1:4] = centres
+        out[..., :k, 4:7] = self.radius
+        out[..., :k, 7 + SHAPES.index("sphere")] = 1.0
         td.set(self.out_keys[0], out.flatten(-2))
         return td
 
@@ -385,9 +431,9 @@ class PerceivedObstacles(Transform):
         return self._call(td_reset)
 
     def transform_observation_spec(self, spec: Composite) -> Composite:
-        from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+        from rmpl.env.task import OBSTACLE_FEATURES
 
-        size = MAX_OBSTACLES * OBSTACLE_FEATURES
+        size = self.rows * OBSTACLE_FEATURES
         spec[self.out_keys[0]] = Unbounded((size,), dtype=torch.float32, device=spec.device)
         return spec
 

@@ -46,7 +46,16 @@ POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # run's values (its VAE was trained on those images), whatever the evaluation's config says
 RENDER_KEYS = ("image_size", "shadows")
 # eval.readout: what a policy trained with obs.readout=true reads (rmpl.vision.readout)
-READOUTS = ("latent", "truth", "first", "truth_repeat", "truth_ordered", "padded", "set_cnn")
+READOUTS = (
+    "latent",
+    "truth",
+    "first",
+    "truth_repeat",
+    "truth_ordered",
+    "padded",
+    "padded_first",
+    "set_cnn",
+)
 
 
 class ConstantResidual(TensorDictModuleBase):
@@ -106,9 +115,9 @@ def grid_cell(checkpoint: Path) -> str:
 
 
 def padded_readout(state: dict, vae, readout):
-    """``eval.readout=padded``: the readout of the run's VAE with the same slots, refitted on
-    the VAE's collection with 1 to n obstacles, each empty slot labelled by an ordered copy of a
-    present obstacle (:func:`rmpl.vision.readout.fit_readout`; fitted once, cached beside the
+    """``eval.readout=padded`` (and ``padded_first``, held): the readout of the run's VAE with
+    the same slots, refitted on the VAE's collection with 1 to n obstacles, each empty slot
+    labelled by an ordered copy of a present obstacle (:func:`rmpl.vision.readout.fit_readout`; fitted once, cached beside the
     VAE as ``readout_n1..n_sn_ordered.pt``); None for a run without a readout."""
     if readout is None:
         return None
@@ -385,7 +394,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             "eval.depth_margin needs spheres at perceived positions: eval.collision_leaf=readout, "
             "or policy=learned trained with obs.readout=true and obs.obstacle_features=clearance"
         )
-    if readout_src == "padded":  # the same VAE's readout refitted on 1..n obstacles
+    if readout_src in ("padded", "padded_first"):  # z's readout refitted on 1..n obstacles
         sources = [(p, st, tc, v, padded_readout(st, v, ro)) for p, st, tc, v, ro in sources]
     perceptions = []
     if readout_src == "set_cnn":  # a CNN on the first image in the readout's place
@@ -435,9 +444,9 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 readout_truth=readout_src.startswith("truth"),
                 perceived_radius=radius if leaf == "readout" else None,
                 depth_margin=margin,
-                # first: hold the positions read at the first step; truth_repeat|ordered: empty
-                # slots read copies of present obstacles, not zeros
-                readout_hold=readout_src in ("first", "set_cnn"),
+                # first, padded_first: hold the positions read at the first step;
+                # truth_repeat|ordered: empty slots read copies of present obstacles, not zeros
+                readout_hold=readout_src in ("first", "padded_first", "set_cnn"),
                 readout_padding=readout_src.removeprefix("truth_")
                 if readout_src.startswith("truth_")
                 else "zeros",

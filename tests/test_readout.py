@@ -288,6 +288,16 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     padded = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=padded",
                                   *common, experiment="rpl_single"), tmp_path / "pad")  # fmt: skip
     assert padded["readout"] == "padded" and padded["trials"] == 1
+    # padded_first: the same padded readout, read off the first image and held. The obstacles
+    # are static, so a held reading misses them by its first error at every step; read per
+    # step it moves with the arm in the image
+    held = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=padded_first",
+                                *common, experiment="rpl_single"), tmp_path / "pad1")  # fmt: skip
+    (p1,), (pn,) = held["per_trial"], padded["per_trial"]
+    assert held["readout"] == "padded_first" and p1["scene_seed"] == pn["scene_seed"]
+    assert p1["readout_obstacle_error_start"] == pytest.approx(pn["readout_obstacle_error_start"])
+    assert p1["readout_obstacle_error"] == pytest.approx(p1["readout_obstacle_error_start"])
+    assert pn["readout_obstacle_error"] != pytest.approx(pn["readout_obstacle_error_start"])
     fitted = LatentReadout.load(tmp_path / "vae" / "readout_n1_s1_ordered.pt")  # fitted, cached
     assert fitted.metrics["padding"] == "ordered" and fitted.num_slots == 1
     leaf = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",

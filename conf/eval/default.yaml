@@ -4,7 +4,7 @@ obstacle_counts: null      # e.g. [1, 2, 3]: evaluate on each count (generalize_
 video: false               # also write an MP4/GIF per trial from the side camera
 obstacle_noise: 0.0        # m: a state policy reads obstacle positions off by N(0, s^2) per episode
                            # (a diagnostic: what a perception error of that size costs; rmpl/obs.py)
-readout: latent            # latent | first | truth | truth_repeat | truth_ordered | padded | set_cnn: a policy trained with obs.readout=true reads the simulator's
+readout: latent            # latent | first | truth | truth_repeat | truth_ordered | padded | padded_first | set_cnn: a policy trained with obs.readout=true reads the simulator's
                            # goal and obstacle positions instead of the readout's (a diagnostic:
                            # what perfect position perception would be worth; rmpl/vision/readout.py),
                            # or (first) the readout of the episode's first image, held (static scenes);
@@ -12,6 +12,7 @@ readout: latent            # latent | first | truth | truth_repeat | truth_order
                            # obstacle (cycling | keeping the slots' order; truth leaves them at 0);
                            # padded: z's readout refitted on 1..n obstacles with such copies as the
                            # empty slots' labels (no phantom slots on fewer obstacles; not the paper's);
+                           # padded_first: that padded readout of the episode's first image, held;
                            # set_cnn: a CNN trained on the obstacle set reads the first image, held
                            # (eval.perception; rmpl/vision/set_perception.py; not the paper's)
 collision_leaf: none       # none | truth | readout: add the analytic collision-avoidance leaf (rmpl/rmp/collision.py)

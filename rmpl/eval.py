@@ -114,18 +114,19 @@ def grid_cell(checkpoint: Path) -> str:
     return ",".join(items) or "default"
 
 
-def padded_readout(state: dict, vae, readout):
+def padded_readout(state: dict, vae, readout, setting: str = "eval.readout=padded"):
     """``eval.readout=padded`` (and ``padded_first``, held): the readout of the run's VAE with
     the same slots, refitted on the VAE's collection with 1 to n obstacles, each empty slot
-    labelled by an ordered copy of a present obstacle (:func:`rmpl.vision.readout.fit_readout`; fitted once, cached beside the
-    VAE as ``readout_n1..n_sn_ordered.pt``); None for a run without a readout."""
+    labelled by an ordered copy of a present obstacle (:func:`rmpl.vision.readout.fit_readout`;
+    fitted once, cached beside the VAE as ``readout_n1..n_sn_ordered.pt``); None for a run
+    without a readout. ``setting`` names the setting in an error about the VAE's collection."""
     if readout is None:
         return None
     from rmpl.vision.readout import resolve_readout
 
     n = readout.num_slots
     counts = tuple(range(1, n + 1))
-    ro, _ = resolve_readout(state["vae"]["path"], vae, counts, n, "ordered", "eval.readout=padded")
+    ro, _ = resolve_readout(state["vae"]["path"], vae, counts, n, "ordered", setting)
     return ro
 
 
@@ -395,7 +396,10 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             "or policy=learned trained with obs.readout=true and obs.obstacle_features=clearance"
         )
     if readout_src in ("padded", "padded_first"):  # z's readout refitted on 1..n obstacles
-        sources = [(p, st, tc, v, padded_readout(st, v, ro)) for p, st, tc, v, ro in sources]
+        setting = f"eval.readout={readout_src}"
+        sources = [
+            (p, st, tc, v, padded_readout(st, v, ro, setting)) for p, st, tc, v, ro in sources
+        ]
     perceptions = []
     if readout_src == "set_cnn":  # a CNN on the first image in the readout's place
         from rmpl.vision.set_perception import perception_for_run

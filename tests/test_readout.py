@@ -377,6 +377,14 @@ def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
     (tmp_path / "readout_n1_s1_ordered.pt").write_text("not a readout")
     with pytest.raises(UsageError, match=r"^eval.readout=padded: .* cannot be read"):
         resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1, "ordered", "eval.readout=padded")
+    # eval.readout=padded_first refits the same readout, and its error names padded_first
+    from types import SimpleNamespace
+
+    from rmpl.eval import padded_readout
+
+    state, one_slot = {"vae": {"path": str(tmp_path / "vae.pt")}}, SimpleNamespace(num_slots=1)
+    with pytest.raises(UsageError, match=r"^eval.readout=padded_first: .* cannot be read"):
+        padded_readout(state, vae, one_slot, "eval.readout=padded_first")
 
 
 def test_the_error_split_is_a_per_scene_bias_plus_the_rest():

@@ -216,9 +216,11 @@ def demo_budget(T) -> dict:
 
 
 # settings an extended run may change (trainer.extend_from); anything else must match the source.
-# The periodic evaluations do not change the training (tests/test_train.py), so their interval may.
+# The periodic evaluations do not change the training (tests/test_train.py), so their interval may;
+# the thread counts are how fast, not what, it computes (a run trained on 2 threads may go on with 1).
 EXTEND_MAY_CHANGE = (
     "trainer.total_steps", "trainer.eval_every", "trainer.extend_from", "trainer.progress",
+    "threads", "vision.num_threads",
 )  # fmt: skip
 
 

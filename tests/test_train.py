@@ -12,7 +12,7 @@ from tensordict import TensorDict
 
 from rmpl.config import UsageError
 from rmpl.parallel import update_rounds
-from rmpl.train import Trainer, load_checkpoint, train
+from rmpl.train import Trainer, extend_run, load_checkpoint, train
 
 SMALL = tiny_run(160)
 
@@ -176,6 +176,9 @@ def test_extend_a_finished_run_past_its_end(tmp_path):
     train(_cfg(*often), tmp_path / "often")
     assert _episodes(tmp_path / "often") == eps_long
     assert len(steps(tmp_path / "often")) > len(steps(long))
+    # ... and so may the thread counts (how fast, not what, it computes)
+    cfg = _cfg("trainer.total_steps=300", "threads=2", "vision.num_threads=1")
+    assert extend_run(short, tmp_path / "threads", cfg) == s["step"]
 
 
 def test_replay_stores_residuals_and_priorities_change(tmp_path):

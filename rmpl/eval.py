@@ -363,6 +363,11 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not margin >= 0:
         raise UsageError(f"eval.depth_margin={margin} must be >= 0 (metres)")
     margin = float(margin)
+    from rmpl.vision.readout import DEPTH_SIDES
+
+    side = cfg.eval.get("depth_side", "both")
+    if side not in DEPTH_SIDES:
+        raise UsageError(f"eval.depth_side={side!r}; allowed: {', '.join(DEPTH_SIDES)}")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
@@ -448,6 +453,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
                 readout_truth=readout_src.startswith("truth"),
                 perceived_radius=radius if leaf == "readout" else None,
                 depth_margin=margin,
+                depth_side=side,
                 # first, padded_first: hold the positions read at the first step;
                 # truth_repeat|ordered: empty slots read copies of present obstacles, not zeros
                 readout_hold=readout_src in ("first", "padded_first", "set_cnn"),
@@ -488,6 +494,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         result["clearance_radius"] = float(clr)
     if margin:
         result["depth_margin"] = margin
+        result["depth_side"] = side
     if leaf != "none":
         result["collision_leaf"] = leaf
         if leaf == "readout":

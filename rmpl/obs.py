@@ -302,6 +302,7 @@ def observation_transforms(
     readout_hold: bool = False,
     readout_padding: str = "zeros",
     depth_margin: float = 0.0,
+    depth_side: str = "both",
 ) -> list[Transform]:
     """Transforms that build ``out_key`` (after the encoder, for ``vision``).
 
@@ -317,7 +318,8 @@ def observation_transforms(
     :class:`ClearanceFeatures` in place of the obstacle slots; with vision it is
     measured to spheres of ``clearance_radius`` m at the readout's positions
     (:class:`rmpl.vision.readout.PerceivedObstacles`, key ``"obstacles_seen"``; ``depth_margin``
-    m: each a row of spheres along the camera's ray, a deployment margin)."""
+    m: each a row of spheres along the camera's ray, a deployment margin; ``depth_side``: the
+    row on both sides of the position or only nearer the camera)."""
     from rmpl.config import UsageError
 
     if obstacle_padding not in ("zeros", "repeat"):
@@ -363,7 +365,7 @@ def observation_transforms(
             kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
             readout_truth=readout_truth, readout_noise=readout_noise, noise_seed=noise_seed,
             actor_latent=actor_latent, obstacle_features=obstacle_features,
-            clearance_radius=clearance_radius, depth_margin=depth_margin,
+            clearance_radius=clearance_radius, depth_margin=depth_margin, depth_side=depth_side,
         )  # fmt: skip
         # the critic's state carries the relative features whatever ``relative`` says (for vision
         # it has no meaning): they were the better state input (docs/learning.md)
@@ -416,7 +418,11 @@ def observation_transforms(
                 seen = "obstacles_seen"
                 pre += [
                     PerceivedObstacles(
-                        readout.num_slots, clearance_radius, out_key=seen, depth_margin=depth_margin
+                        readout.num_slots,
+                        clearance_radius,
+                        out_key=seen,
+                        depth_margin=depth_margin,
+                        depth_side=depth_side,
                     ),
                     ClearanceFeatures(seen),
                 ]

@@ -114,6 +114,7 @@ def make_stack(
     readout_hold: bool = False,
     readout_padding: str = "zeros",
     depth_margin: float = 0.0,
+    depth_side: str = "both",
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
@@ -133,7 +134,8 @@ def make_stack(
     ``rmp["collision"]`` and a readout): the collision leaf avoids spheres of that radius at the readout's positions
     (:class:`rmpl.vision.readout.PerceivedObstacles`) instead of the simulator's obstacles;
     ``depth_margin`` (m) stretches each perceived sphere, the leaf's and the clearance
-    features', along the front camera's ray (a deployment margin; ``eval.depth_margin``)."""
+    features', along the front camera's ray (a deployment margin; ``eval.depth_margin``), on both
+    sides of the perceived position or (``depth_side="near"``) only towards the camera."""
     from rmpl.rmp.transform import RMPflowTransform
 
     rmp = dict(rmp)
@@ -156,13 +158,18 @@ def make_stack(
         readout_truth=readout_truth, readout_noise=readout_noise,
         obstacle_features=obstacle_features, actor_latent=actor_latent,
         clearance_radius=clearance_radius, readout_hold=readout_hold,
-        readout_padding=readout_padding, depth_margin=depth_margin,
+        readout_padding=readout_padding, depth_margin=depth_margin, depth_side=depth_side,
     )  # fmt: skip
     if perceived:
         from rmpl.vision.readout import PerceivedObstacles
 
         transforms.append(
-            PerceivedObstacles(readout.num_slots, perceived_radius, depth_margin=depth_margin)
+            PerceivedObstacles(
+                readout.num_slots,
+                perceived_radius,
+                depth_margin=depth_margin,
+                depth_side=depth_side,
+            )
         )
     env = TransformedEnv(base, Compose(*transforms))
     if str(device) != "cpu":

@@ -542,6 +542,37 @@ def test_a_depth_margin_stretches_each_perceived_sphere_along_the_camera_ray():
         PerceivedObstacles(1, 0.06, depth_margin=-0.01)
 
 
+def test_a_near_side_depth_margin_keeps_the_half_row_towards_the_camera():
+    """eval.depth_side=near: the row runs from p_hat - L u to p_hat (no sphere deeper than the
+    perceived position), with the same spacing bound, so its distance is the half capsule's."""
+    from tensordict import TensorDict
+
+    from rmpl.env.scene import Arena
+    from rmpl.rmp.collision import obstacle_distance
+    from rmpl.vision.readout import PerceivedObstacles
+
+    hat = torch.tensor([[0.5, 0.1, 0.35]])
+    L, r = 0.07, 0.06
+    tr = PerceivedObstacles(1, r, depth_margin=L, depth_side="near")
+    assert tr.per_slot == 3 + 1  # ceil(2 L / r) = 3 spacings from -L to 0
+    out = tr._call(TensorDict({"obstacles_hat": hat}, [1]))["obstacles_perceived"].view(-1, 10)
+    c = out[:4, 1:4].double().numpy()
+    p = hat[0].double().numpy()
+    cam = np.asarray(Arena.FRONT_CAM_POS)
+    u = (p - cam) / np.linalg.norm(p - cam)
+    assert np.allclose(np.cross(c - cam, u), 0, atol=1e-6)
+    assert np.allclose((c - p) @ u, np.linspace(-L, 0, 4), atol=1e-6)  # nearer the camera only
+    assert torch.all(out[4:, 0] == 0)
+    pts = p + np.random.default_rng(1).uniform(-0.2, 0.2, size=(400, 3))
+    d, _ = obstacle_distance(pts, out[:4].double().numpy())
+    capsule = _segment_distance(pts, p - L * u, p) - r
+    assert np.all(d.min(1) >= capsule - 1e-6) and np.all(d.min(1) <= capsule + 0.032 * r)
+    both = PerceivedObstacles(1, r, depth_margin=L)
+    assert both.per_slot == 7 and not np.allclose(both.ray_steps.numpy()[-1], 0)
+    with pytest.raises(ValueError, match="depth side 'far'"):
+        PerceivedObstacles(1, r, depth_margin=L, depth_side="far")
+
+
 def test_clearance_on_the_readout_measures_the_arm_to_spheres_at_its_positions():
     """obs.obstacle_features=clearance with a readout: the actor's observation carries the goal
     read off z, its offset from the hand, and the clearance to spheres of clearance_radius at
@@ -618,6 +649,11 @@ def test_the_clearance_radius_is_a_deployment_setting(tmp_path):
     deep, deep_trials = trials("eval.depth_margin=0.3", name="deep")
     assert flat_trials == own_trials and "depth_margin" not in flat
     assert deep["depth_margin"] == 0.3 and deep_trials != own_trials
+    near, near_trials = trials("eval.depth_margin=0.3", "eval.depth_side=near", name="near")
+    assert deep["depth_side"] == "both" and near["depth_side"] == "near"
+    assert near_trials not in (deep_trials, own_trials)  # the half row is a different margin
+    with pytest.raises(UsageError, match=re.escape("eval.depth_side='far'; allowed: both, near")):
+        trials("eval.depth_margin=0.1", "eval.depth_side=far", name="bad")
     for bad, shown in (("-0.05", "-0.05"), ("true", "True"), ("far", "far")):
         with pytest.raises(UsageError, match=re.escape(f"eval.depth_margin={shown} must be >= 0")):
             trials(f"eval.depth_margin={bad}", name="bad")

@@ -27,6 +27,8 @@ depth_margin: 0.0          # m: each sphere at a perceived position (the clearan
                            # readout leaf's) becomes a row of spheres along the front camera's ray,
                            # +-depth_margin about it: a deployment margin for the perception's depth
                            # error (rmpl/vision/readout.py PerceivedObstacles; not the paper's)
+depth_side: both           # both | near: the depth margin's row on both sides of the perceived position,
+                           # or only towards the camera (a perception that reads obstacles too deep)
 perception:                # eval.readout=set_cnn's CNN (cached in outputs/perception; made when missing)
   scenes: 40000            # scenes of 1..K obstacles in its collection, one start image each
   epochs: 10

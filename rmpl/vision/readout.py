@@ -46,6 +46,10 @@ from torchrl.envs.transforms import Transform
 from rmpl.vision.probe import ridge_fit, ridge_predict
 
 FORMAT = "rmpl-latent-readout"
+DEPTH_SIDES = (
+    "both",
+    "near",
+)  # PerceivedObstacles: the depth margin's row on both sides, or nearer
 PADDINGS = ("ordered", "repeat")  # labels of empty slots in a padded fit (padded_labels)
 
 
@@ -375,6 +379,9 @@ class PerceivedObstacles(Transform):
     ``[p_hat - L u, p_hat + L u]`` and contains every point of it deeper than
     ``radius - sqrt(radius^2 - s^2 / 4) <= 0.032 radius``, so a distance to the row is the
     capsule's distance to within that (tests/test_readout.py). ``L = 0`` is the single sphere.
+    ``depth_side="near"`` keeps only the half of the row towards the camera (``t_j`` from ``-L``
+    to 0, ``m = ceil(2 L / radius) + 1``, the same spacing bound): a margin for a perception that
+    reads obstacles too deep, not too shallow (``eval.depth_side``; session 33).
     The rows are the slots' ``m`` spheres in slot order, zero-padded to at least
     ``MAX_OBSTACLES`` rows (consumers read ``(-1, OBSTACLE_FEATURES)``).
     """
@@ -386,6 +393,7 @@ class PerceivedObstacles(Transform):
         out_key: str = "obstacles_perceived",
         depth_margin: float = 0.0,
         camera_pos=None,
+        depth_side: str = "both",
     ):
         from rmpl.env.scene import Arena
         from rmpl.env.task import MAX_OBSTACLES
@@ -395,14 +403,18 @@ class PerceivedObstacles(Transform):
                 f"perceived obstacles: {num_slots} slots of radius {radius} m, depth margin "
                 f"{depth_margin} m"
             )
+        if depth_side not in DEPTH_SIDES:
+            raise ValueError(f"depth side {depth_side!r}: one of {', '.join(DEPTH_SIDES)}")
         super().__init__(in_keys=["obstacles_hat"], out_keys=[out_key])
         self.num_slots, self.radius = int(num_slots), float(radius)
         self.depth_margin = float(depth_margin)
-        self.per_slot = 2 * math.ceil(2 * self.depth_margin / self.radius) + 1
+        half = math.ceil(2 * self.depth_margin / self.radius)
+        self.per_slot = (2 * half if depth_side == "both" else half) + 1
         self.rows = max(MAX_OBSTACLES, self.num_slots * self.per_slot)
         cam = Arena.FRONT_CAM_POS if camera_pos is None else camera_pos
         self.register_buffer("camera_pos", torch.as_tensor(cam, dtype=torch.float32))
-        t = torch.linspace(-self.depth_margin, self.depth_margin, self.per_slot)
+        far = self.depth_margin if depth_side == "both" else 0.0
+        t = torch.linspace(-self.depth_margin, far, self.per_slot)
         self.register_buffer("ray_steps", t if self.per_slot > 1 else torch.zeros(1))
 
     def centres(self, pos: torch.Tensor) -> torch.Tensor:

@@ -46,10 +46,8 @@ from torchrl.envs.transforms import Transform
 from rmpl.vision.probe import ridge_fit, ridge_predict
 
 FORMAT = "rmpl-latent-readout"
-DEPTH_SIDES = (
-    "both",
-    "near",
-)  # PerceivedObstacles: the depth margin's row on both sides, or nearer
+# PerceivedObstacles: the depth margin's row on both sides of the position, or only nearer the camera
+DEPTH_SIDES = ("both", "near")
 PADDINGS = ("ordered", "repeat")  # labels of empty slots in a padded fit (padded_labels)
 
 

@@ -368,6 +368,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     side = cfg.eval.get("depth_side", "both")
     if side not in DEPTH_SIDES:
         raise UsageError(f"eval.depth_side={side!r}; allowed: {', '.join(DEPTH_SIDES)}")
+    if side != "both" and not margin:
+        raise UsageError(f"eval.depth_side={side} needs eval.depth_margin > 0 (metres)")
     torch.set_num_threads(int(cfg.threads))
     counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)

@@ -654,6 +654,10 @@ def test_the_clearance_radius_is_a_deployment_setting(tmp_path):
     assert near_trials not in (deep_trials, own_trials)  # the half row is a different margin
     with pytest.raises(UsageError, match=re.escape("eval.depth_side='far'; allowed: both, near")):
         trials("eval.depth_margin=0.1", "eval.depth_side=far", name="bad")
+    with pytest.raises(
+        UsageError, match=re.escape("eval.depth_side=near needs eval.depth_margin > 0")
+    ):
+        trials("eval.depth_side=near", name="bad")
     for bad, shown in (("-0.05", "-0.05"), ("true", "True"), ("far", "far")):
         with pytest.raises(UsageError, match=re.escape(f"eval.depth_margin={shown} must be >= 0")):
             trials(f"eval.depth_margin={bad}", name="bad")

@@ -6,11 +6,14 @@ import sys
 
 import pytest
 
-from rmpl.studies.failure_overlap import count_histogram, main, pairwise
+from rmpl.studies.failure_overlap import count_histogram, main, mcnemar_exact, pairwise
 
 
-def _eval(path, seeds, failed):
+def _eval(path, seeds, failed, counts=None):
     rows = [{"scene_seed": s, "outcome": "failure" if s in failed else "success"} for s in seeds]
+    if counts is not None:
+        for r in rows:
+            r["num_obstacles"] = counts(r["scene_seed"])
     path.write_text(json.dumps({"trials": len(rows), "per_trial": rows}))
     return str(path)
 
@@ -28,6 +31,8 @@ def test_pairs_and_counts_by_hand(tmp_path):
     ab = next(r for r in out["pairs"] if (r["a"], r["b"]) == ("a", "b"))
     assert ab["shared"] == 2 and ab["expected"] == pytest.approx(4 * 3 / 10)
     assert ab["lift"] == pytest.approx(2 / 1.2)
+    # discordant: a alone on 0, 1; b alone on 7; p = 2 (C(3,0) + C(3,1)) / 2^3, capped at 1
+    assert (ab["only_a"], ab["only_b"], ab["p_mcnemar"]) == (2, 1, 1.0)
     ac = next(r for r in out["pairs"] if (r["a"], r["b"]) == ("a", "c"))
     assert ac["shared"] == 0 and ac["lift"] == 0
     # scene 2 and 3: 2 policies; 0, 1, 7, 9: 1; the other 4: none
@@ -81,4 +86,45 @@ def test_a_policy_without_failures_gives_no_lift_and_strict_json(tmp_path, capsy
 
     text = (tmp_path / "o.json").read_text()
     assert json.loads(text, parse_constant=no_constants)["pairs"][0]["lift"] is None
-    assert capsys.readouterr().out.splitlines()[5].split()[-1] == "-"
+    line = capsys.readouterr().out.splitlines()[5].split()  # a, b, shared, independent, lift, ...
+    assert line[4] == "-" and line[5:7] == ["2", "0"] and float(line[7]) == pytest.approx(0.5)
+
+
+def _brute_force_p(only_a, only_b):
+    """Two-sided sign test by enumeration: the probability, over all 2^d fair assignments of the
+    discordant scenes, of a split at least as uneven as the observed one."""
+    d = only_a + only_b
+    worst = abs(only_a - only_b)
+    hits = sum(abs(2 * bin(m).count("1") - d) >= worst for m in range(2**d))
+    return hits / 2**d
+
+
+@pytest.mark.parametrize(
+    "only_a,only_b", [(0, 0), (1, 0), (6, 0), (0, 6), (5, 2), (3, 3), (9, 4), (1, 11)]
+)
+def test_mcnemar_is_the_two_sided_sign_test(only_a, only_b):
+    assert mcnemar_exact(only_a, only_b) == pytest.approx(_brute_force_p(only_a, only_b))
+    assert mcnemar_exact(only_a, only_b) == mcnemar_exact(only_b, only_a)
+    if only_b == 0 and only_a > 0:
+        assert mcnemar_exact(only_a, 0) == pytest.approx(2.0 ** (1 - only_a))
+
+
+def test_obstacles_keeps_one_count(tmp_path, capsys):
+    # 12 scenes: seeds 0-5 have 1 obstacle, 6-11 have 2; a fails {1, 2, 7}, b fails {7, 8, 9, 10}
+    count = lambda s: 1 if s < 6 else 2  # noqa: E731
+    a = _eval(tmp_path / "a.json", range(12), {1, 2, 7}, count)
+    b = _eval(tmp_path / "b.json", range(12), {7, 8, 9, 10}, count)
+    two = main(["--policy", "a", a, "--policy", "b", b, "--obstacles", "2"])
+    assert two["scenes"] == 6 and two["obstacles"] == 2
+    assert two["failures"] == {"a": [7], "b": [7, 8, 9, 10]}
+    assert (two["pairs"][0]["only_a"], two["pairs"][0]["only_b"]) == (0, 3)
+    assert two["pairs"][0]["p_mcnemar"] == pytest.approx(0.25)
+    assert "6 scenes with 2 obstacles" in capsys.readouterr().out
+    everything = main(["--policy", "a", a, "--policy", "b", b])
+    assert everything["scenes"] == 12 and everything["obstacles"] is None
+    for k, msg in ((3, "no trial with that count"), (0, "at least 1")):
+        with pytest.raises(SystemExit) as e:
+            main(["--policy", "a", a, "--policy", "b", b, "--obstacles", str(k)])
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error: --obstacles=") and msg in err and "\n" not in err

@@ -13,6 +13,16 @@ the other's; ``null`` in the JSON, ``-`` in the table, where ``E = 0``: a policy
 failure). Shared hard scenes show as lifts well above 1; failures specific to a policy (its seed,
 its budget) as lifts near 1.
 
+For the question "does policy b fail less than policy a on these scenes?" each pair also gets the
+discordant counts ``only_a = |F_a - F_b|`` and ``only_b = |F_b - F_a|`` and the exact two-sided
+McNemar (sign) test on them: under "a and b fail equally often" each of the ``d = only_a +
+only_b`` discordant scenes is a's alone with probability 1/2, so
+
+    p = min(1, 2 * sum_{i=0}^{min(only_a, only_b)} C(d, i) / 2^d)     (p = 1 when d = 0).
+
+The scenes are shared, so this paired test is sharper than comparing two binomial rates.
+``--obstacles K`` keeps only the trials with ``K`` obstacles (B's table is per count).
+
 Also the number of scenes failed by exactly ``k`` of the ``P`` policies, against the count
 independent failures with each policy's own rate would give (a Poisson-binomial over the
 policies' rates, the same for every scene): hard scenes put more mass at large ``k``.
@@ -23,6 +33,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -31,14 +42,18 @@ import numpy as np
 from rmpl.studies import write_json
 
 
-def load_policy(files: list[Path]) -> dict[int, str]:
-    """``{scene_seed: outcome}`` over ``files`` (ValueError if a file has no per-trial records
-    or two files share a scene)."""
+def load_policy(files: list[Path], obstacles: int | None = None) -> dict[int, str]:
+    """``{scene_seed: outcome}`` over ``files``, only trials with ``obstacles`` obstacles when
+    given (ValueError if a file has no such per-trial records or two files share a scene)."""
     outcomes: dict[int, str] = {}
     for f in files:
         rows = json.loads(Path(f).read_text()).get("per_trial") or []
         if not rows:
             raise ValueError(f"{f}: no per_trial records (an rmpl.eval eval.json has them)")
+        if obstacles is not None:
+            rows = [t for t in rows if int(t["num_obstacles"]) == obstacles]
+            if not rows:
+                raise ValueError(f"--obstacles={obstacles}: {f} has no trial with that count")
         for t in rows:
             s = int(t["scene_seed"])
             if s in outcomes:
@@ -51,14 +66,27 @@ def failures(outcomes: dict[int, str]) -> set[int]:
     return {s for s, o in outcomes.items() if o != "success"}
 
 
+def mcnemar_exact(only_a: int, only_b: int) -> float:
+    """Exact two-sided McNemar p-value of ``only_a`` against ``only_b`` discordant scenes."""
+    d = only_a + only_b
+    if d == 0:
+        return 1.0
+    tail = sum(math.comb(d, i) for i in range(min(only_a, only_b) + 1))
+    return min(1.0, 2 * tail / 2**d)
+
+
 def pairwise(fails: dict[str, set[int]], n: int) -> list[dict]:
-    """One row per pair of policies: shared failures, their count under independence, lift."""
+    """One row per pair of policies: shared failures, their count under independence, lift,
+    the discordant counts and their exact McNemar p-value."""
     rows = []
     for a, b in itertools.combinations(fails, 2):
         shared = len(fails[a] & fails[b])
         expected = len(fails[a]) * len(fails[b]) / n
         lift = shared / expected if expected > 0 else None  # a policy without failures
-        rows.append({"a": a, "b": b, "shared": shared, "expected": expected, "lift": lift})
+        only_a, only_b = len(fails[a] - fails[b]), len(fails[b] - fails[a])
+        rows.append({"a": a, "b": b, "shared": shared, "expected": expected, "lift": lift,
+                     "only_a": only_a, "only_b": only_b,
+                     "p_mcnemar": mcnemar_exact(only_a, only_b)})  # fmt: skip
     return rows
 
 
@@ -80,12 +108,15 @@ def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", action="append", nargs="+", required=True, metavar="LABEL FILE",
                     help="a label, then the policy's eval.json files")  # fmt: skip
+    ap.add_argument("--obstacles", type=int, metavar="K", help="only the trials with K obstacles")
     ap.add_argument("--json", type=Path, help="also write the tables here")
     a = ap.parse_args(argv)
     try:
         if len(a.policy) < 2 or any(len(p) < 2 for p in a.policy):
             raise ValueError("--policy: give at least two, each as a label and its eval.json files")
-        loaded = [(p[0], load_policy([Path(f) for f in p[1:]])) for p in a.policy]
+        if a.obstacles is not None and a.obstacles < 1:
+            raise ValueError(f"--obstacles={a.obstacles}: give a count of at least 1")
+        loaded = [(p[0], load_policy([Path(f) for f in p[1:]], a.obstacles)) for p in a.policy]
         scenes = sorted(loaded[0][1])
         for label, out in loaded[1:]:
             if sorted(out) != scenes:
@@ -100,21 +131,24 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit(2) from None
     fails = {label: failures(out) for label, out in loaded}
     n = len(scenes)
-    print(f"{n} scenes, {len(fails)} policies")
+    only = "" if a.obstacles is None else f" with {a.obstacles} obstacle" + "s" * (a.obstacles > 1)
+    print(f"{n} scenes{only}, {len(fails)} policies")
     for label, f in fails.items():
         print(f"  {label}: {len(f)} failures ({len(f) / n:.0%})")
     rows = pairwise(fails, n)
     width = max(len(k) for k in fails)
-    print(f"\n{'policy a':{width}s}  {'policy b':{width}s}  shared  independent  lift")
+    print(f"\n{'policy a':{width}s}  {'policy b':{width}s}  shared  independent  lift  "
+          "only a  only b  McNemar p")  # fmt: skip
     for r in rows:
         lift = "-" if r["lift"] is None else f"{r['lift']:4.1f}"
         print(f"{r['a']:{width}s}  {r['b']:{width}s}  {r['shared']:6d}  {r['expected']:11.1f}  "
-              f"{lift:>4s}")  # fmt: skip
+              f"{lift:>4s}  {r['only_a']:6d}  {r['only_b']:6d}  {r['p_mcnemar']:9.3g}")  # fmt: skip
     hist = count_histogram(fails, scenes)
     print("\nscenes failed by k policies:  k  observed  independent")
     for k, (o, e) in enumerate(zip(hist["observed"], hist["independent"])):
         print(f"{'':30s}{k:2d}  {o:8.0f}  {e:11.1f}")
-    result = {"scenes": n, "failures": {k: sorted(v) for k, v in fails.items()},
+    result = {"scenes": n, "obstacles": a.obstacles,
+              "failures": {k: sorted(v) for k, v in fails.items()},
               "pairs": rows, "by_count": hist}  # fmt: skip
     if a.json:
         write_json(a.json, result)

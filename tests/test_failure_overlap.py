@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -122,6 +123,18 @@ def test_obstacles_keeps_one_count(tmp_path, capsys):
     assert "6 scenes with 2 obstacles" in capsys.readouterr().out
     everything = main(["--policy", "a", a, "--policy", "b", b])
     assert everything["scenes"] == 12 and everything["obstacles"] is None
+    # rmpl.eval's files reuse the scene seeds for every count: without --obstacles, a hint
+    reused = _eval(tmp_path / "r.json", [0, 1, 0, 1], set(), lambda s: 1)
+    rows = json.loads(Path(reused).read_text())
+    for r, k in zip(rows["per_trial"], (1, 1, 2, 2)):
+        r["num_obstacles"] = k
+    Path(reused).write_text(json.dumps(rows))
+    with pytest.raises(SystemExit):
+        main(["--policy", "a", reused, "--policy", "b", reused])
+    assert "give --obstacles K" in capsys.readouterr().err
+    assert (
+        main(["--policy", "a", reused, "--policy", "b", reused, "--obstacles", "2"])["scenes"] == 2
+    )
     for k, msg in ((3, "no trial with that count"), (0, "at least 1")):
         with pytest.raises(SystemExit) as e:
             main(["--policy", "a", a, "--policy", "b", b, "--obstacles", str(k)])

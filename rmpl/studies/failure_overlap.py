@@ -57,7 +57,10 @@ def load_policy(files: list[Path], obstacles: int | None = None) -> dict[int, st
         for t in rows:
             s = int(t["scene_seed"])
             if s in outcomes:
-                raise ValueError(f"{f}: scene {s} appears twice in one policy's files")
+                hint = ""
+                if obstacles is None and len({t.get("num_obstacles") for t in rows}) > 1:
+                    hint = " (each obstacle count reuses the scene seeds: give --obstacles K)"
+                raise ValueError(f"{f}: scene {s} appears twice in one policy's files{hint}")
             outcomes[s] = t["outcome"]
     return outcomes
 

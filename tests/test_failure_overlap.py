@@ -135,9 +135,11 @@ def test_obstacles_keeps_one_count(tmp_path, capsys):
     assert (
         main(["--policy", "a", reused, "--policy", "b", reused, "--obstacles", "2"])["scenes"] == 2
     )
-    for k, msg in ((3, "no trial with that count"), (0, "at least 1")):
+    bare = _eval(tmp_path / "bare.json", range(12), set())  # no num_obstacles
+    for k, msg, other in ((3, "no trial with that count", b), (0, "at least 1", b),
+                          (1, "without num_obstacles", bare)):  # fmt: skip
         with pytest.raises(SystemExit) as e:
-            main(["--policy", "a", a, "--policy", "b", b, "--obstacles", str(k)])
+            main(["--policy", "a", a, "--policy", "b", other, "--obstacles", str(k)])
         assert e.value.code == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: --obstacles=") and msg in err and "\n" not in err

@@ -51,6 +51,8 @@ def load_policy(files: list[Path], obstacles: int | None = None) -> dict[int, st
         if not rows:
             raise ValueError(f"{f}: no per_trial records (an rmpl.eval eval.json has them)")
         if obstacles is not None:
+            if any("num_obstacles" not in t for t in rows):
+                raise ValueError(f"--obstacles={obstacles}: {f} has trials without num_obstacles")
             rows = [t for t in rows if int(t["num_obstacles"]) == obstacles]
             if not rows:
                 raise ValueError(f"--obstacles={obstacles}: {f} has no trial with that count")

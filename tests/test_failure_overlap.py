@@ -1,13 +1,21 @@
 """rmpl.studies.failure_overlap: shared failures across policies against independence."""
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from rmpl.studies.failure_overlap import count_histogram, main, mcnemar_exact, pairwise
+from rmpl.studies.failure_overlap import (
+    count_histogram,
+    main,
+    mcnemar_exact,
+    pairwise,
+    pooled,
+)
 
 
 def _eval(path, seeds, failed, counts=None):
@@ -143,3 +151,69 @@ def test_obstacles_keeps_one_count(tmp_path, capsys):
         assert e.value.code == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error: --obstacles=") and msg in err and "\n" not in err
+
+
+def test_pooled_standard_errors_by_hand():
+    # 4 scenes, a fails {0}, b fails {0, 1}: m = [1, 1/2, 0, 0], p = 3/8
+    out = pooled({"a": {0}, "b": {0, 1}}, [0, 1, 2, 3])
+    assert out["rate"] == pytest.approx(3 / 8) and out["trials"] == 8
+    assert out["se_binomial"] == pytest.approx(math.sqrt(3 / 8 * 5 / 8 / 8))
+    dev2 = (5 / 8) ** 2 + (1 / 8) ** 2 + 2 * (3 / 8) ** 2  # = 44 / 64
+    assert out["se_scenes"] == pytest.approx(math.sqrt(dev2 / (4 * 3)))
+
+
+def test_one_policy_and_identical_failures_keep_the_one_policy_se():
+    scenes = list(range(20))
+    one = pooled({"a": {1, 4, 9, 16}}, scenes)
+    p = 4 / 20
+    assert one["se_scenes"] == pytest.approx(math.sqrt(p * (1 - p) / 19))
+    five = pooled({k: {1, 4, 9, 16} for k in "abcde"}, scenes)
+    assert five["rate"] == pytest.approx(p) and five["se_scenes"] == pytest.approx(one["se_scenes"])
+    assert five["se_binomial"] == pytest.approx(one["se_binomial"] / math.sqrt(5))
+
+
+def test_clustered_se_matches_binomial_only_when_failures_are_independent():
+    rng = np.random.default_rng(0)
+    scenes = list(range(4000))
+    indep = {str(i): {s for s in scenes if rng.random() < 0.1} for i in range(3)}
+    out = pooled(indep, scenes)
+    assert out["se_scenes"] == pytest.approx(out["se_binomial"], rel=0.1)
+    hard = {s for s in scenes if rng.random() < 0.1}  # every policy fails the same hard scenes
+    shared = pooled({str(i): hard for i in range(3)}, scenes)
+    assert shared["se_scenes"] == pytest.approx(math.sqrt(3) * shared["se_binomial"], rel=0.05)
+
+
+def test_field_and_reference_split_by_k(tmp_path, capsys):
+    # 6 scenes; a fails {0, 1, 2}, b fails {0, 1}: k=2 on {0, 1}, k=1 on {2}, k=0 on {3, 4, 5}
+    def ev(name, failed, miss):
+        rows = [{"scene_seed": s, "outcome": "failure" if s in failed else "success",
+                 "miss": miss(s)} for s in range(6)]  # fmt: skip
+        (tmp_path / f"{name}.json").write_text(json.dumps({"per_trial": rows}))
+        return str(tmp_path / f"{name}.json")
+
+    a = ev("a", {0, 1, 2}, lambda s: 0.1 * s)
+    b = ev("b", {0, 1}, lambda s: None if s == 5 else 0.3 * s)  # b has no value on scene 5
+    ref = ev("ref", {1, 4}, lambda s: 0.0)
+    out = main(["--policy", "a", a, "--policy", "b", b, "--field", "miss",
+                "--reference", "truth", ref, "--json", str(tmp_path / "o.json")])  # fmt: skip
+    by_k = out["by_count"]["field"]["by_k"]
+    assert [g["scenes"] for g in by_k] == [3, 1, 2]
+    assert by_k[2]["mean"] == pytest.approx((0.0 + 0.2) / 2)  # scene 0: 0, scene 1: (0.1+0.3)/2
+    assert by_k[1]["mean"] == pytest.approx((0.2 + 0.6) / 2)
+    assert by_k[0]["mean"] == pytest.approx(((0.3 + 0.9) / 2 + (0.4 + 1.2) / 2 + 0.5) / 3)
+    assert out["by_count"]["reference"] == {"label": "truth", "failures": [1, 0, 1]}
+    assert out["pooled"]["rate"] == pytest.approx(5 / 12)
+    assert "truth fails" in capsys.readouterr().out
+    saved = json.loads((tmp_path / "o.json").read_text())
+    assert saved["by_count"]["reference"]["failures"] == [1, 0, 1]
+    other = _eval(tmp_path / "other.json", range(1, 7), set())
+    for argv, msg in (
+        (["--field", "nope"], "--field=nope: no per-trial record has it"),
+        (["--reference", "truth", other], "--reference truth: evaluated on other scenes"),
+        (["--reference", "truth"], "--reference: give a label"),
+    ):
+        with pytest.raises(SystemExit) as e:
+            main(["--policy", "a", a, "--policy", "b", b, *argv])
+        assert e.value.code == 2
+        err = capsys.readouterr().err.strip()
+        assert err.startswith("error:") and msg in err and "\n" not in err

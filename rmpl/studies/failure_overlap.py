@@ -26,6 +26,24 @@ The scenes are shared, so this paired test is sharper than comparing two binomia
 Also the number of scenes failed by exactly ``k`` of the ``P`` policies, against the count
 independent failures with each policy's own rate would give (a Poisson-binomial over the
 policies' rates, the same for every scene): hard scenes put more mass at large ``k``.
+
+The pooled failure rate over all ``P N`` trials, ``p = sum_a |F_a| / (P N)``, comes with two
+standard errors. The binomial one, ``sqrt(p (1 - p) / (P N))``, treats the trials as
+independent. The policies share the scenes, though, so with ``m_s = (policies failing s) / P``
+the scene-clustered one is the standard error of the mean of the ``N`` scene means,
+
+    SE_scenes = sqrt( sum_s (m_s - p)^2 / (N (N - 1)) ),
+
+which equals ``sqrt(p (1 - p) / (N - 1))`` for one policy and stays there however many policies
+fail exactly the same scenes, while the binomial one shrinks as ``1 / sqrt(P)``.
+
+``--field NAME`` averages a numeric per-trial field (for instance
+``readout_obstacle_error_start``, the readout's miss of the obstacle at the first image) over the
+policies on each scene, then over the scenes failed by exactly ``k`` policies (trials without a
+value are left out). ``--reference LABEL FILE...`` adds a policy that is not counted in ``k``
+(for instance the same checkpoint on the simulator's positions, ``eval.readout=truth``) and
+gives its failures among the scenes failed by exactly ``k`` of the others: where every policy
+fails and the reference does not, the scene is lost to perception, not to the policy.
 """
 
 from __future__ import annotations
@@ -45,7 +63,12 @@ from rmpl.studies import write_json
 def load_policy(files: list[Path], obstacles: int | None = None) -> dict[int, str]:
     """``{scene_seed: outcome}`` over ``files``, only trials with ``obstacles`` obstacles when
     given (ValueError if a file has no such per-trial records or two files share a scene)."""
-    outcomes: dict[int, str] = {}
+    return {s: t["outcome"] for s, t in load_trials(files, obstacles).items()}
+
+
+def load_trials(files: list[Path], obstacles: int | None = None) -> dict[int, dict]:
+    """``{scene_seed: per-trial record}`` over ``files``, as :func:`load_policy`."""
+    outcomes: dict[int, dict] = {}
     for f in files:
         rows = json.loads(Path(f).read_text()).get("per_trial") or []
         if not rows:
@@ -63,7 +86,7 @@ def load_policy(files: list[Path], obstacles: int | None = None) -> dict[int, st
                 if obstacles is None and len({t.get("num_obstacles") for t in rows}) > 1:
                     hint = " (each obstacle count reuses the scene seeds: give --obstacles K)"
                 raise ValueError(f"{f}: scene {s} appears twice in one policy's files{hint}")
-            outcomes[s] = t["outcome"]
+            outcomes[s] = t
     return outcomes
 
 
@@ -109,11 +132,59 @@ def count_histogram(fails: dict[str, set[int]], scenes: list[int]) -> dict[str, 
     return {"observed": observed.tolist(), "independent": (dist * len(scenes)).tolist()}
 
 
+def pooled(fails: dict[str, set[int]], scenes: list[int]) -> dict[str, float]:
+    """The pooled failure rate over all policies' trials with its binomial and its
+    scene-clustered standard error (module docstring; needs at least two scenes)."""
+    n, p_count = len(scenes), len(fails)
+    m = np.array([sum(s in f for f in fails.values()) / p_count for s in scenes])
+    rate = float(m.mean())
+    return {"rate": rate, "trials": n * p_count,
+            "se_binomial": math.sqrt(rate * (1 - rate) / (n * p_count)),
+            "se_scenes": math.sqrt(float(np.sum((m - rate) ** 2)) / (n * (n - 1)))}  # fmt: skip
+
+
+def scenes_by_count(fails: dict[str, set[int]], scenes: list[int]) -> list[list[int]]:
+    """``groups[k]``: the scenes failed by exactly ``k`` of the policies."""
+    groups: list[list[int]] = [[] for _ in range(len(fails) + 1)]
+    for s in scenes:
+        groups[sum(s in f for f in fails.values())].append(s)
+    return groups
+
+
+def field_by_count(trials: dict[str, dict[int, dict]], groups: list[list[int]], field: str):
+    """Per ``k``: how many scenes have ``field`` and the mean over them of its mean over the
+    policies (None where no scene has a value). KeyError if no trial has the field at all."""
+    if not any(field in t for tr in trials.values() for t in tr.values()):
+        raise KeyError(f"--field={field}: no per-trial record has it")
+    out = []
+    for group in groups:
+        per_scene = []
+        for s in group:
+            vals = [tr[s].get(field) for tr in trials.values()]
+            vals = [float(v) for v in vals if v is not None]
+            if vals:
+                per_scene.append(sum(vals) / len(vals))
+        mean = sum(per_scene) / len(per_scene) if per_scene else None
+        out.append({"scenes": len(per_scene), "mean": mean})
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--policy", action="append", nargs="+", required=True, metavar="LABEL FILE",
                     help="a label, then the policy's eval.json files")  # fmt: skip
     ap.add_argument("--obstacles", type=int, metavar="K", help="only the trials with K obstacles")
+    ap.add_argument(
+        "--field",
+        metavar="NAME",
+        help="a numeric per-trial field to average over the scenes failed by k",
+    )
+    ap.add_argument(
+        "--reference",
+        nargs="+",
+        metavar="LABEL FILE",
+        help="a label and eval.json files of a policy not counted in k",
+    )
     ap.add_argument("--json", type=Path, help="also write the tables here")
     a = ap.parse_args(argv)
     try:
@@ -121,7 +192,13 @@ def main(argv: list[str] | None = None) -> dict:
             raise ValueError("--policy: give at least two, each as a label and its eval.json files")
         if a.obstacles is not None and a.obstacles < 1:
             raise ValueError(f"--obstacles={a.obstacles}: give a count of at least 1")
-        loaded = [(p[0], load_policy([Path(f) for f in p[1:]], a.obstacles)) for p in a.policy]
+        if a.reference is not None and len(a.reference) < 2:
+            raise ValueError("--reference: give a label and its eval.json files")
+        trials = [(p[0], load_trials([Path(f) for f in p[1:]], a.obstacles)) for p in a.policy]
+        loaded = [(label, {s: t["outcome"] for s, t in tr.items()}) for label, tr in trials]
+        if a.reference is not None:
+            ref = load_policy([Path(f) for f in a.reference[1:]], a.obstacles)
+            loaded.append((f"--reference {a.reference[0]}", ref))
         scenes = sorted(loaded[0][1])
         for label, out in loaded[1:]:
             if sorted(out) != scenes:
@@ -129,12 +206,20 @@ def main(argv: list[str] | None = None) -> dict:
                     f"{label}: evaluated on other scenes than {loaded[0][0]} "
                     f"({len(set(out) ^ set(scenes))} differ); use the same eval.seed and trials"
                 )
+        if a.reference is not None:
+            loaded.pop()
         if len({label for label, _ in loaded}) != len(loaded):
             raise ValueError("--policy: two policies have the same label")
+        fails = {label: failures(out) for label, out in loaded}
+        groups = scenes_by_count(fails, scenes)
+        fields = None if a.field is None else field_by_count(dict(trials), groups, a.field)
+        if len(scenes) < 2:
+            raise ValueError(f"{len(scenes)} scene: the pooled standard errors need at least two")
     except (OSError, ValueError, KeyError) as e:
-        print(f"error: {e}", file=sys.stderr)
+        msg = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"error: {msg}", file=sys.stderr)
         raise SystemExit(2) from None
-    fails = {label: failures(out) for label, out in loaded}
+    ref_fails = None if a.reference is None else failures(ref)
     n = len(scenes)
     only = "" if a.obstacles is None else f" with {a.obstacles} obstacle" + "s" * (a.obstacles > 1)
     print(f"{n} scenes{only}, {len(fails)} policies")
@@ -148,13 +233,36 @@ def main(argv: list[str] | None = None) -> dict:
         lift = "-" if r["lift"] is None else f"{r['lift']:4.1f}"
         print(f"{r['a']:{width}s}  {r['b']:{width}s}  {r['shared']:6d}  {r['expected']:11.1f}  "
               f"{lift:>4s}  {r['only_a']:6d}  {r['only_b']:6d}  {r['p_mcnemar']:9.3g}")  # fmt: skip
+    pool = pooled(fails, scenes)
+    print(
+        f"\npooled: {pool['rate']:.1%} failures over {pool['trials']} trials, SE "
+        f"{pool['se_binomial']:.1%} binomial, {pool['se_scenes']:.1%} with scenes as clusters"
+    )
     hist = count_histogram(fails, scenes)
-    print("\nscenes failed by k policies:  k  observed  independent")
+    if ref_fails is not None:
+        hist["reference"] = {
+            "label": a.reference[0],
+            "failures": [len(ref_fails.intersection(g)) for g in groups],
+        }
+    if fields is not None:
+        hist["field"] = {"name": a.field, "by_k": fields}
+    head = "\nscenes failed by k policies:  k  observed  independent"
+    if fields is not None:
+        head += f"  mean {a.field}"
+    if ref_fails is not None:
+        head += f"  {a.reference[0]} fails"
+    print(head)
     for k, (o, e) in enumerate(zip(hist["observed"], hist["independent"])):
-        print(f"{'':30s}{k:2d}  {o:8.0f}  {e:11.1f}")
+        line = f"{'':30s}{k:2d}  {o:8.0f}  {e:11.1f}"
+        if fields is not None:
+            v = fields[k]["mean"]
+            line += f"  {'-' if v is None else f'{v:.4g}':>{len(a.field) + 5}s}"
+        if ref_fails is not None:
+            line += f"  {hist['reference']['failures'][k]:>{len(a.reference[0]) + 3}d} / {o:.0f}"
+        print(line)
     result = {"scenes": n, "obstacles": a.obstacles,
               "failures": {k: sorted(v) for k, v in fails.items()},
-              "pairs": rows, "by_count": hist}  # fmt: skip
+              "pairs": rows, "by_count": hist, "pooled": pool}  # fmt: skip
     if a.json:
         write_json(a.json, result)
     return result

@@ -217,3 +217,21 @@ def test_field_and_reference_split_by_k(tmp_path, capsys):
         assert e.value.code == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith("error:") and msg in err and "\n" not in err
+
+
+def test_failed_failure_leaves_near_goal_stops_out(tmp_path):
+    # a: near goal on 0, failure on 1; b: failure on 0 and 2
+    def ev(name, outcome):
+        rows = [{"scene_seed": s, "outcome": outcome.get(s, "success")} for s in range(5)]
+        (tmp_path / f"{name}.json").write_text(json.dumps({"per_trial": rows}))
+        return str(tmp_path / f"{name}.json")
+
+    a = ev("a", {0: "near_goal", 1: "failure"})
+    b = ev("b", {0: "failure", 2: "failure"})
+    both = main(["--policy", "a", a, "--policy", "b", b])
+    assert both["failures"] == {"a": [0, 1], "b": [0, 2]}
+    assert both["pooled"]["rate"] == pytest.approx(4 / 10)
+    strict = main(["--policy", "a", a, "--policy", "b", b, "--failed", "failure"])
+    assert strict["failures"] == {"a": [1], "b": [0, 2]}
+    assert strict["pooled"]["rate"] == pytest.approx(3 / 10)
+    assert strict["by_count"]["observed"] == [2, 3, 0]

@@ -4,7 +4,8 @@ PATH]``: do different policies fail on the same scenes?
 Each ``--policy`` names one checkpoint and its ``rmpl.eval`` results (``eval.json``); several
 files (for instance the two 50-scene sets) are joined into one scene set by the per-trial
 ``scene_seed``. Every policy must have been evaluated on the same scenes (an error
-otherwise). A failure is any outcome but ``success``.
+otherwise). A failure is any outcome but ``success``; with ``--failed failure`` only the outcome
+``failure`` (the paper's: near-goal stops are not failures), as B's failure target counts it.
 
 With ``N`` scenes and failure sets ``F_a``, ``F_b``, the table gives ``|F_a & F_b|`` beside what
 independent failures would share on average, ``E = |F_a| |F_b| / N``, and the lift ``|F_a & F_b|
@@ -90,7 +91,11 @@ def load_trials(files: list[Path], obstacles: int | None = None) -> dict[int, di
     return outcomes
 
 
-def failures(outcomes: dict[int, str]) -> set[int]:
+def failures(outcomes: dict[int, str], failed: str = "not_success") -> set[int]:
+    """The scenes whose outcome is not ``success`` (``failed="not_success"``) or is
+    ``failure`` (``failed="failure"``: near-goal stops do not count, as B's failure target)."""
+    if failed == "failure":
+        return {s for s, o in outcomes.items() if o == "failure"}
     return {s for s, o in outcomes.items() if o != "success"}
 
 
@@ -174,6 +179,8 @@ def main(argv: list[str] | None = None) -> dict:
     ap.add_argument("--policy", action="append", nargs="+", required=True, metavar="LABEL FILE",
                     help="a label, then the policy's eval.json files")  # fmt: skip
     ap.add_argument("--obstacles", type=int, metavar="K", help="only the trials with K obstacles")
+    ap.add_argument("--failed", choices=("not_success", "failure"), default="not_success",
+                    help="what counts as failed: any outcome but success, or only failure")  # fmt: skip
     ap.add_argument(
         "--field",
         metavar="NAME",
@@ -210,7 +217,7 @@ def main(argv: list[str] | None = None) -> dict:
             loaded.pop()
         if len({label for label, _ in loaded}) != len(loaded):
             raise ValueError("--policy: two policies have the same label")
-        fails = {label: failures(out) for label, out in loaded}
+        fails = {label: failures(out, a.failed) for label, out in loaded}
         groups = scenes_by_count(fails, scenes)
         fields = None if a.field is None else field_by_count(dict(trials), groups, a.field)
         if len(scenes) < 2:
@@ -219,10 +226,11 @@ def main(argv: list[str] | None = None) -> dict:
         msg = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"error: {msg}", file=sys.stderr)
         raise SystemExit(2) from None
-    ref_fails = None if a.reference is None else failures(ref)
+    ref_fails = None if a.reference is None else failures(ref, a.failed)
     n = len(scenes)
     only = "" if a.obstacles is None else f" with {a.obstacles} obstacle" + "s" * (a.obstacles > 1)
-    print(f"{n} scenes{only}, {len(fails)} policies")
+    what = "failures" if a.failed == "failure" else "non-successes"
+    print(f"{n} scenes{only}, {len(fails)} policies, failed = {what}")
     for label, f in fails.items():
         print(f"  {label}: {len(f)} failures ({len(f) / n:.0%})")
     rows = pairwise(fails, n)
@@ -260,7 +268,7 @@ def main(argv: list[str] | None = None) -> dict:
         if ref_fails is not None:
             line += f"  {hist['reference']['failures'][k]:>{len(a.reference[0]) + 3}d} / {o:.0f}"
         print(line)
-    result = {"scenes": n, "obstacles": a.obstacles,
+    result = {"scenes": n, "obstacles": a.obstacles, "failed": a.failed,
               "failures": {k: sorted(v) for k, v in fails.items()},
               "pairs": rows, "by_count": hist, "pooled": pool}  # fmt: skip
     if a.json:

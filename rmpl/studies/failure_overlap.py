@@ -126,10 +126,7 @@ def pairwise(fails: dict[str, set[int]], n: int) -> list[dict]:
 def count_histogram(fails: dict[str, set[int]], scenes: list[int]) -> dict[str, list[float]]:
     """``observed[k]``: scenes failed by exactly k policies; ``independent[k]``: the expected
     count if every policy failed each scene independently with its own rate."""
-    p = len(fails)
-    observed = np.zeros(p + 1)
-    for s in scenes:
-        observed[sum(s in f for f in fails.values())] += 1
+    observed = np.array([len(g) for g in scenes_by_count(fails, scenes)], dtype=float)
     dist = np.array([1.0])  # Poisson-binomial by convolution over the policies' rates
     for f in fails.values():
         q = len(f) / len(scenes)

@@ -209,6 +209,7 @@ def test_field_and_reference_split_by_k(tmp_path, capsys):
     other = _eval(tmp_path / "other.json", range(1, 7), set())
     for argv, msg in (
         (["--field", "nope"], "--field=nope: no per-trial record has it"),
+        (["--field", "outcome"], "--field=outcome: scene 3 has a non-numeric value"),
         (["--reference", "truth", other], "--reference truth: evaluated on other scenes"),
         (["--reference", "truth"], "--reference: give a label"),
     ):

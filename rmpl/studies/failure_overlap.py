@@ -163,7 +163,10 @@ def field_by_count(trials: dict[str, dict[int, dict]], groups: list[list[int]], 
         per_scene = []
         for s in group:
             vals = [tr[s].get(field) for tr in trials.values()]
-            vals = [float(v) for v in vals if v is not None]
+            try:
+                vals = [float(v) for v in vals if v is not None]
+            except (TypeError, ValueError):
+                raise ValueError(f"--field={field}: scene {s} has a non-numeric value") from None
             if vals:
                 per_scene.append(sum(vals) / len(vals))
         mean = sum(per_scene) / len(per_scene) if per_scene else None

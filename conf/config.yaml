@@ -1,5 +1,6 @@
 # Composition root of every rmpl entry point (train, eval, pretrain).
-# Experiments are `# @package _global_` deltas in experiment/; pick one with experiment=NAME.
+# Experiments are `# @package _global_` deltas in experiment/ (the paper's A, B, C); pick one with
+# experiment=NAME, and a recipe / perception with recipe=NAME perception=NAME.
 defaults:
   - env: reach_avoid
   - obs: vision
@@ -10,6 +11,8 @@ defaults:
   - logger: csv
   - vision: vae
   - eval: default
+  - perception: set_cnn    # what the actor reads of the image (conf/perception/)
+  - recipe: teacher        # how it learns (conf/recipe/: teacher, the recommended; paper)
   - _self_
   - experiment: null
   - debug: none

@@ -13,9 +13,9 @@ env:
   horizon: 60
 eval:
   trials: 2
-  perception:
-    scenes: 40
-    epochs: 1
+obs:
+  deploy:
+    cnn: {scenes: 40, epochs: 1}
 vision:
   dataset_size: 512
   episode_length: 16

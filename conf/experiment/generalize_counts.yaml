@@ -1,5 +1,6 @@
 # @package _global_
-# Experiment B (evaluation): the rpl_multi policy on 1, 2 and 3 obstacles.
+# Experiment B (evaluation): every finished rpl_multi run on 1, 2 and 3 obstacles.
+#   python -m rmpl.eval experiment=generalize_counts
 defaults:
   - rpl_multi
   - _self_

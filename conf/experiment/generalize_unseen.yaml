@@ -1,5 +1,6 @@
 # @package _global_
-# Experiment C (evaluation): the rpl_seen_shapes policy on the unseen cylinder.
+# Experiment C (evaluation): every finished rpl_seen_shapes run on the unseen cylinder.
+#   python -m rmpl.eval experiment=generalize_unseen
 defaults:
   - rpl_seen_shapes
   - _self_

@@ -1,7 +1,7 @@
 # @package _global_
-# Beyond the paper (issue #8): rpl_single with moving obstacles, trained and evaluated on them.
-# Every obstacle moves in a straight line at a speed drawn per episode from [0.02, 0.08] m/s in a
-# uniform 3-D direction, bouncing off the workspace box (docs/env.md, "Moving obstacles").
+# Beyond the paper: rpl_single with moving obstacles, trained and evaluated on them. Each obstacle
+# moves in a straight line at a speed drawn per episode from [0.02, 0.08] m/s, bouncing off the
+# workspace box (docs/env.md, "Moving obstacles"); the perception reads every image.
 defaults:
   - rpl_single
   - _self_

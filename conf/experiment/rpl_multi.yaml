@@ -1,17 +1,11 @@
 # @package _global_
-# Experiment B: three obstacles at all times during training.
-defaults:
-  - override /obs: vision
-  - override /algo: td3_bc
-  - override /trainer: demo
+# Experiment B (training): three obstacles of any shape at all times; evaluated on 1, 2 and 3
+# obstacles by generalize_counts. The paper trains on 10,000 episodes (~200k env steps).
 name: rpl_multi
 env:
   num_obstacles: 3
   obstacle_shapes: [cuboid, sphere, cylinder]
-  dist_offset: 0.0
 rmp:
   baseline: true
-  action_scale: 1.0
-  baseline_near_boost: 10.0  # near-goal metric boost (docs/learning.md; paper: 0)
 trainer:
-  total_steps: 400000
+  total_steps: 200000

@@ -1,4 +1,4 @@
-total_steps: 200000        # env steps
+total_steps: 100000        # env steps
 warmup_steps: 2000         # random-residual steps before learning starts
 demo_steps: 0              # demonstration steps seeded into the replay (0: none)
 demonstrator: oracle       # oracle: classical RMPflow as a residual (rmpl/demo.py) | heuristic

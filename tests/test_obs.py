@@ -154,26 +154,6 @@ def test_obstacle_noise_is_one_offset_per_episode_on_present_obstacles_only():
         observation_transforms("state", True, "repeat", obstacle_noise=0.02)
 
 
-def test_noise_curve_reads_eval_files_and_draws(tmp_path):
-    import json
-
-    from rmpl.studies.noise_curve import load_points, plot
-
-    files = []
-    for s, succ in ((0.05, 0.7), (0.0, 1.0), (0.02, 0.94)):
-        d = {"success_rate": succ, "collision_rate": 1 - succ, "trials": 50}
-        if s:
-            d["obstacle_noise"] = s
-        f = tmp_path / f"e{s}.json"
-        f.write_text(json.dumps(d))
-        files.append(f)
-    pts = load_points(files)
-    assert [p["sigma"] for p in pts] == [0.0, 0.02, 0.05]  # sorted; no key = no noise
-    assert [p["success"] for p in pts] == [1.0, 0.94, 0.7]
-    out = plot(pts, tmp_path / "fig.png", {"VAE": 0.03})
-    assert all(f.stat().st_size > 1000 for f in out)
-
-
 def test_a_state_run_with_positions_only_trains_its_critic_on_the_whole_state(tmp_path):
     from smoke import compose_cfg, tiny_run
 

@@ -1,5 +1,5 @@
 trials: 50                 # trials per run (per obstacle count with obstacle_counts)
-scenes: validation         # validation (scene seeds 5e6 + i) | test (7e6 + i: a final number only, docs/protocol.md)
+scenes: validation         # validation (scene seeds 5e6 + i) | test (9e6 + i: a final number only, docs/protocol.md)
 seed: null                 # first scene seed; null: from scenes
 obstacle_counts: null      # e.g. [1, 2, 3]: evaluate on each count (generalize_counts)
 video: false               # also write an MP4 per trial from the side camera

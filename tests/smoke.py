@@ -27,7 +27,11 @@ def tiny_run(total_steps: int = 160, horizon: int = 40, checkpoint_every: int | 
     return out
 
 
-def compose_cfg(*overrides: str, experiment: str = "rpl_single_paper_state"):
-    """The composed config of ``experiment`` with ``overrides`` (no Hydra app running)."""
+def compose_cfg(
+    *overrides: str, experiment: str = "rpl_single", recipe: str = "paper", obs: str = "state"
+):
+    """The composed config of ``experiment`` with ``recipe``, ``obs`` and ``overrides`` (no Hydra
+    app running); by default the paper's recipe on privileged state (no VAE, no teacher)."""
+    head = [f"experiment={experiment}", f"recipe={recipe}", f"obs={obs}"]
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
-        return compose("config", overrides=[f"experiment={experiment}", *overrides])
+        return compose("config", overrides=[*head, *overrides])

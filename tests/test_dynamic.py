@@ -240,7 +240,7 @@ def test_bad_motion_settings_are_config_errors(motion, speed, word):
 )
 def test_cli_bad_motion_settings_are_one_line_and_exit_2(args, word, tmp_path):
     p = subprocess.run(
-        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single_state", "debug=smoke", *args,
+        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single", "obs=state", "debug=smoke", *args,
          f"hydra.run.dir={tmp_path}/run"],
         cwd=tmp_path, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
@@ -251,45 +251,42 @@ def test_cli_bad_motion_settings_are_one_line_and_exit_2(args, word, tmp_path):
 
 
 def test_dynamic_experiments_are_their_static_twins_plus_motion():
-    for suffix in ("", "_state"):
-        static = _compose(f"experiment=rpl_single{suffix}")
-        dyn = _compose(f"experiment=rpl_dynamic{suffix}")
-        ev = _compose(f"experiment=eval_static_on_dynamic{suffix}")
-        assert dyn.name == f"rpl_dynamic{suffix}" and dyn.eval_of is None  # evaluates itself
+    for obs in ("vision", "state"):
+        static = _compose("experiment=rpl_single", f"obs={obs}")
+        dyn = _compose("experiment=rpl_dynamic", f"obs={obs}")
+        ev = _compose("experiment=eval_static_on_dynamic", f"obs={obs}")
+        assert dyn.name == "rpl_dynamic" and dyn.eval_of is None  # evaluates itself
         assert dyn.env.obstacle_motion == "linear" and list(dyn.env.obstacle_speed) == [0.02, 0.08]
         assert {k for k in static.env if static.env[k] != dyn.env[k]} == {
             "obstacle_motion",
             "obstacle_speed",
         }
-        for group in ("algo", "trainer", "rmp", "eval"):
+        for group in ("algo", "trainer", "rmp", "eval", "obs"):
             assert static[group] == dyn[group], group
-        # the observation differs only in the obstacles' velocities (state: on; images: n/a)
-        obs_diff = {k for k in dyn.obs if static.obs.get(k) != dyn.obs[k]}
-        assert obs_diff == ({"obstacle_velocity"} if suffix else set())
-        assert ev.eval_of == f"rpl_single{suffix}"  # the static-trained policy ...
+        assert ev.eval_of == "rpl_single"  # the static-trained policy ...
         assert ev.env == dyn.env  # ... on rpl_dynamic's moving obstacles and eval scenes
         assert ev.eval == dyn.eval
 
 
 def test_static_policy_is_evaluated_on_moving_obstacles(tmp_path, monkeypatch):
-    """eval_static_on_dynamic_state finds the finished rpl_single_state run (as rmpl.eval does
-    from the repository root) and rolls it out with obstacle_motion=linear."""
+    """eval_static_on_dynamic finds the finished rpl_single run (as rmpl.eval does from the
+    repository root) and rolls it out with obstacle_motion=linear."""
     from rmpl.eval import run_eval
     from rmpl.train import train
 
     monkeypatch.chdir(tmp_path)
     fast = ["debug=smoke", "trainer.progress=false", "trainer.record_every=0",
             "trainer.record_eval=false", "env.horizon=30"]  # fmt: skip
-    run = tmp_path / "sweeps" / "rpl_single_state" / "seed=0"
-    train(_compose("experiment=rpl_single_state", *fast), run)
-    cfg = _compose("experiment=eval_static_on_dynamic_state", "debug=smoke", "env.horizon=30")
+    run = tmp_path / "sweeps" / "rpl_single" / "obs=state,seed=0"
+    train(_compose("experiment=rpl_single", "obs=state", *fast), run)
+    cfg = _compose("experiment=eval_static_on_dynamic", "debug=smoke", "env.horizon=30")
     assert cfg.env.obstacle_motion == "linear"
     res = run_eval(cfg, tmp_path / "eval")
     assert res["trials"] == 2 and res["per_checkpoint"][0]["checkpoint"] == str(
-        Path("sweeps/rpl_single_state/seed=0/checkpoint.pt")
+        Path("sweeps/rpl_single/obs=state,seed=0/checkpoint.pt")
     )
     tag = "env.horizon=30,eval.trials=2"  # the copy names what differs from the experiment's
-    assert (run / f"eval_eval_static_on_dynamic_state,{tag}.json").exists()
+    assert (run / f"eval_eval_static_on_dynamic,{tag}.json").exists()
 
 
 @pytest.mark.parametrize("motion", ["none", "linear"])

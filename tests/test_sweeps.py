@@ -20,7 +20,7 @@ from hydra import compose, initialize_config_dir
 ROOT = Path(__file__).resolve().parent.parent
 CONF = str(ROOT / "conf")
 SWEEP = [
-    sys.executable, "-m", "rmpl.train", "experiment=rpl_single_state", "obs=state", "debug=smoke",
+    sys.executable, "-m", "rmpl.train", "experiment=rpl_single", "obs=state", "debug=smoke",
     "trainer.progress=false", "trainer.checkpoint_every=1", "seed=0..1",
 ]  # fmt: skip
 RMPL_FILES = (
@@ -42,8 +42,8 @@ def _run(cmd, cwd, env=None, timeout=300):
 
 
 def _jobs(root: Path) -> dict[int, Path]:
-    """seed -> job dir of the sweep of rpl_single_state under ``root``/sweeps."""
-    base = root / "sweeps" / "rpl_single_state"
+    """seed -> job dir of the sweep of rpl_single obs=state under ``root``/sweeps."""
+    base = root / "sweeps" / "rpl_single"
     return {int(d.name.split("seed=")[1].split(",")[0]): d for d in base.glob("*seed=*")}
 
 
@@ -82,7 +82,7 @@ def test_joblib_sweep_lands_in_sweeps_and_a_rerun_does_no_work(joblib_sweep):
             assert (d / f).exists(), (d, f)
         assert f"\nseed: {seed}\n" in (d / "config.yaml").read_text()
         assert json.loads((d / "finished").read_text())["step"] >= 300
-    assert (root / "sweeps" / "rpl_single_state" / "multirun.yaml").exists()
+    assert (root / "sweeps" / "rpl_single" / "multirun.yaml").exists()
     assert _rows(jobs[0], "episodes.jsonl") != _rows(jobs[1], "episodes.jsonl")
     before = {s: _stamp(d) for s, d in jobs.items()}
     p, out = _run([*SWEEP, "hydra/launcher=joblib"], root)
@@ -104,7 +104,7 @@ def test_killed_submitit_sweep_resumes_exactly(joblib_sweep, tmp_path):
                              start_new_session=True)  # fmt: skip
         deadline = time.time() + 300
         # a fixed depth: rglob would walk into replay folders that a checkpoint is replacing
-        while len(list((tmp_path / "sweeps").glob("rpl_single_state/*/checkpoint.pt"))) < 2:
+        while len(list((tmp_path / "sweeps").glob("rpl_single/*/checkpoint.pt"))) < 2:
             assert p.poll() is None, (tmp_path / "first.log").read_text()
             assert time.time() < deadline
             time.sleep(0.05)
@@ -115,7 +115,7 @@ def test_killed_submitit_sweep_resumes_exactly(joblib_sweep, tmp_path):
     assert len(jobs) == 2 and cut  # the job that wrote the second checkpoint was still running
     p, out = _run(cmd, tmp_path)
     assert p.returncode == 0, out
-    assert "Submitit 'local' sweep output dir : sweeps/rpl_single_state" in out
+    assert "Submitit 'local' sweep output dir : sweeps/rpl_single" in out
     logs = "".join(f.read_text() for f in (tmp_path / "sweeps").rglob(".submitit/*/*_log.out"))
     assert logs.count("[rmpl.train] resumed") == len(cut), logs
     assert logs.count("is finished; nothing to do") == 2 - len(cut), logs
@@ -216,7 +216,7 @@ def test_submitit_slurm_sweep_through_a_fake_sbatch(tmp_path):
     for line in ("--array=0-1%1", "--partition=cpuq", "--cpus-per-task=2", "--mem=8GB",
                  "--time=90", "--gpus-per-node=1", "--signal=USR2@120", "--job-name=train"):  # fmt: skip
         assert f"#SBATCH {line}\n" in script, script
-    assert f"{tmp_path}/sweeps/rpl_single_state/.submitit/" in script
+    assert f"{tmp_path}/sweeps/rpl_single/.submitit/" in script
     jobs = _jobs(tmp_path)
     assert sorted(jobs) == [0, 1] and all((d / "finished").exists() for d in jobs.values())
     assert list((tmp_path / "sweeps").rglob(".submitit/4242_1/4242_1_0_log.out"))
@@ -232,7 +232,7 @@ def test_flags_after_the_overrides_keep_working():
     assert with_override(["--cfg", "job", "experiment=a"], o) == ["--cfg", "job", "experiment=a", o]
     assert with_override(["-m"], o) == ["-m", o]
     p, out = _run(
-        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single_state",
+        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single",
          "hydra/launcher=submitit_slurm", "--cfg", "hydra", "-p", "hydra.launcher"],
         ROOT,
     )  # fmt: skip

@@ -19,6 +19,8 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from rmpl.errors import UsageError, fail  # also imported from here by older code
+
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
 
 # conf/hydra/launcher/submitit_{local,slurm}.yaml keep the plugin's names (hydra/launcher=
@@ -29,20 +31,11 @@ warnings.filterwarnings("ignore", message=r"\s*'hydra/launcher/submitit_\w+' is 
 _RANGE = re.compile(r"^(?P<key>[\w.]+)=(?P<a>[^.=,]*)\.\.(?P<b>[^.=,]*)$")
 
 
-class UsageError(Exception):
-    """Bad input: the message is one line naming the setting and the allowed values."""
-
-
 def bad_input() -> tuple[type[Exception], ...]:
     """Exceptions that mean bad input (one line, exit 2) rather than a bug."""
     from rmpl.env.task import ConfigError
 
     return (UsageError, ConfigError)
-
-
-def fail(msg: str) -> None:
-    print(f"error: {msg}", file=sys.stderr)
-    raise SystemExit(2)
 
 
 PATH_KEYS = (
@@ -195,7 +188,7 @@ def precheck_sweep(argv: list[str]) -> None:
     (one line, exit 2), whatever the launcher: a SLURM array is not queued to fail job by job.
 
     Only what Hydra can compose is checked (the env config of every job, as
-    :func:`rmpl.stack.task_config` builds it); anything else is left to Hydra and to the jobs.
+    :func:`rmpl.settings.task_config` builds it); anything else is left to Hydra and to the jobs.
     """
     if not any(a in ("-m", "--multirun") for a in argv):
         return
@@ -214,7 +207,7 @@ def precheck_sweep(argv: list[str]) -> None:
                 envs.setdefault(repr(sorted(env.items())), env)
     except Exception:  # noqa: BLE001 - Hydra reports what it cannot parse or compose itself
         return
-    from rmpl.stack import task_config
+    from rmpl.settings import task_config
 
     try:
         for env in envs.values():

@@ -38,14 +38,15 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModuleBase
 
-from rmpl.config import CONF_DIR, UsageError, flatten, hydra_app, to_container
+from rmpl.config import CONF_DIR, flatten, hydra_app, to_container
+from rmpl.errors import UsageError
 from rmpl.outcomes import RATES
 
 POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # env settings that change the rendered image: an image policy is evaluated with its training
 # run's values (its VAE was trained on those images), whatever the evaluation's config says
 RENDER_KEYS = ("image_size", "shadows")
-# eval.readout: what a policy trained with obs.readout=true reads (rmpl.vision.readout)
+# eval.readout: what a policy trained with obs.readout=true reads (rmpl.perception.readout)
 READOUTS = (
     "latent",
     "truth",
@@ -117,12 +118,12 @@ def grid_cell(checkpoint: Path) -> str:
 def padded_readout(state: dict, vae, readout, setting: str = "eval.readout=padded"):
     """``eval.readout=padded`` (and ``padded_first``, held): the readout of the run's VAE with
     the same slots, refitted on the VAE's collection with 1 to n obstacles, each empty slot
-    labelled by an ordered copy of a present obstacle (:func:`rmpl.vision.readout.fit_readout`;
+    labelled by an ordered copy of a present obstacle (:func:`rmpl.perception.readout.fit_readout`;
     fitted once, cached beside the VAE as ``readout_n1..n_sn_ordered.pt``); None for a run
     without a readout. ``setting`` names the setting in an error about the VAE's collection."""
     if readout is None:
         return None
-    from rmpl.vision.readout import resolve_readout
+    from rmpl.perception.readout import resolve_readout
 
     n = readout.num_slots
     counts = tuple(range(1, n + 1))
@@ -132,7 +133,7 @@ def padded_readout(state: dict, vae, readout, setting: str = "eval.readout=padde
 
 def load_learned(path: Path, device: str = "cpu"):
     """(checkpoint, training config dict, vae, readout) from a training checkpoint; ``readout``
-    (:mod:`rmpl.vision.readout`) is None unless the run trained with ``obs.readout=true``."""
+    (:mod:`rmpl.perception.readout`) is None unless the run trained with ``obs.readout=true``."""
     from rmpl.train import load_checkpoint
 
     s = load_checkpoint(path)
@@ -146,7 +147,7 @@ def load_learned(path: Path, device: str = "cpu"):
         vae, _ = load_vae(s["vae"]["path"])
     readout = None
     if tcfg["obs"].get("readout", False):
-        from rmpl.vision.readout import LatentReadout
+        from rmpl.perception.readout import LatentReadout
 
         try:
             readout = LatentReadout.load(Path(s["vae"]["readout"]["path"]))
@@ -325,7 +326,8 @@ def render_settings(env_cfg: dict, train_env: dict) -> tuple[dict, list[str]]:
 def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     from rmpl.heuristic import HeuristicResidual
     from rmpl.rollout import summarize
-    from rmpl.stack import make_stack, task_config
+    from rmpl.settings import task_config
+    from rmpl.stack import make_stack
 
     if cfg.policy not in POLICIES:
         raise UsageError(f"policy={cfg.policy}; allowed: {', '.join(POLICIES)}")
@@ -335,7 +337,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     noise = float(cfg.eval.get("obstacle_noise", 0.0))  # m; rmpl.obs.ObstacleNoise (a diagnostic)
     if noise < 0:
         raise UsageError(f"eval.obstacle_noise={noise} must be >= 0 (metres)")
-    readout_src = str(cfg.eval.get("readout", "latent"))  # a diagnostic (rmpl.vision.readout)
+    readout_src = str(cfg.eval.get("readout", "latent"))  # a diagnostic (rmpl.perception.readout)
     if readout_src not in READOUTS:
         raise UsageError(f"eval.readout={readout_src!r}; allowed: {', '.join(READOUTS)}")
     leaf = str(cfg.eval.get("collision_leaf", "none"))  # rmpl.rmp.collision on what obstacles
@@ -363,7 +365,7 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not margin >= 0:
         raise UsageError(f"eval.depth_margin={margin} must be >= 0 (metres)")
     margin = float(margin)
-    from rmpl.vision.readout import DEPTH_SIDES
+    from rmpl.perception.readout import DEPTH_SIDES
 
     side = cfg.eval.get("depth_side", "both")
     if side not in DEPTH_SIDES:
@@ -409,12 +411,14 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         ]
     perceptions = []
     if readout_src == "set_cnn":  # a CNN on the first image in the readout's place
-        from rmpl.vision.set_perception import perception_for_run
+        from rmpl.perception.set_cnn import perception_for_run
+        from rmpl.settings import CnnSettings
 
-        perception = to_container(cfg.eval.perception)
+        perception = CnnSettings(**to_container(cfg.eval.perception))
         for i, (p, st, tc, v, ro) in enumerate(sources):
             if ro is not None:
-                net, where = perception_for_run(tc["env"], tc["rmp"], ro.num_slots, perception,
+                net, where = perception_for_run(task_config(tc["env"], pixels=True), tc["rmp"],
+                                                ro.num_slots, perception,
                                                 progress=bool(cfg.trainer.progress), vae=v,
                                                 vae_path=st.get("vae", {}).get("path"))  # fmt: skip
                 print(f"[rmpl.eval] {p}: eval.readout=set_cnn reads {where}")

@@ -21,6 +21,7 @@ A buffer restored with ``loads`` must be built with the same ``capacity`` and ``
 
 from __future__ import annotations
 
+from collections import deque
 from pathlib import Path
 
 import torch
@@ -33,7 +34,10 @@ from torchrl.data import (
 )
 from torchrl.data.replay_buffers.samplers import PrioritizedSampler, RandomSampler
 
-__all__ = ["anneal_beta", "get_beta", "make_replay", "sample_batch", "set_beta", "write_priorities"]
+__all__ = [
+    "NStep", "anneal_beta", "get_beta", "make_replay", "sample_batch", "set_beta", "update_rounds",
+    "write_priorities",
+]  # fmt: skip
 
 
 def make_replay(
@@ -164,3 +168,43 @@ def write_priorities(buffer: TensorDictReplayBuffer, batch: TensorDictBase) -> N
     if isinstance(sampler, PrioritizedSampler):
         prio = batch.get(buffer.priority_key).reshape(-1)
         sampler.update_priority(batch.get("index"), prio, storage=buffer.storage)
+
+
+# --------------------------------------------------------------------------- what enters the replay, and when it is sampled
+class NStep:
+    """n-step transitions: R = sum_k gamma^k r_{t+k}, next = s_{t+m}, ``steps_to_next_obs`` = m."""
+
+    def __init__(self, n: int, gamma: float):
+        self.n, self.gamma = n, gamma
+        self.buf: deque[TensorDictBase] = deque()
+
+    def push(self, tr: TensorDictBase) -> list[TensorDictBase]:
+        self.buf.append(tr)
+        out = []
+        done = bool(tr["next", "done"])
+        if len(self.buf) == self.n or done:
+            out.append(self._emit())
+        if done:
+            while self.buf:
+                out.append(self._emit())
+        return out
+
+    def _emit(self) -> TensorDictBase:
+        first = self.buf[0]
+        last = self.buf[-1]
+        ret = sum((self.gamma**k) * tr["next", "reward"] for k, tr in enumerate(self.buf))
+        m = len(self.buf)
+        tr = first.clone()
+        tr["next"] = last["next"].clone()
+        tr["next", "reward"] = ret
+        tr["steps_to_next_obs"] = torch.tensor([m], dtype=torch.int64)
+        self.buf.popleft()
+        return tr
+
+
+def update_rounds(step: int, n: int, every: int) -> int:
+    """Update rounds due after the env steps ``step - n + 1 .. step``: one per step that is a
+    multiple of ``every`` (``algo.update_every``; 1: every step), each of ``algo.utd`` updates.
+    The update-to-data ratio is ``utd / every``; counted from the step, so a resumed run keeps
+    the same schedule."""
+    return step // every - (step - n) // every

@@ -20,7 +20,7 @@
     actor_latent=False (with readout) drops z: the image reaches the actor only through the
     readout's positions
 
-(the positions a linear readout of z gives, :mod:`rmpl.vision.readout`; not the paper's)
+(the positions a linear readout of z gives, :mod:`rmpl.perception.readout`; not the paper's)
 
 ``critic=privileged`` (vision only; an asymmetric critic, Pinto et al. 2018) adds::
 
@@ -49,6 +49,8 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import CatTensors, Transform
 
 from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+from rmpl.errors import UsageError
+from rmpl.perception.slots import padding_sources, repeat_padding
 
 PROPRIO_KEYS = ["q", "qd", "ee_pos", "ee_vel"]
 
@@ -59,40 +61,6 @@ def clearance_groups(points) -> list[np.ndarray]:
     finger = points.offset[:, 2] > 0.17
     links = [np.flatnonzero(points.joint == j) for j in (3, 4, 5, 6)]
     return links + [np.flatnonzero((points.joint == 7) & ~f) for f in (finger, ~finger)]
-
-
-def padding_sources(active: torch.Tensor) -> torch.Tensor:
-    """(..., M) bool -> (..., M) long: for each slot the present slot it shows under
-    ``repeat`` padding (itself when present; empty slot j of n present: the (j mod n)-th present
-    one, cycling in order); every slot is its own source in rows without any obstacle."""
-    n = active.sum(-1, keepdim=True)
-    # present slots first, in their order (stable sort of "is empty")
-    order = torch.sort((~active).to(torch.int8), dim=-1, stable=True).indices
-    j = torch.arange(active.shape[-1], device=active.device).expand_as(order)
-    src_rank = torch.where(j < n, j, j % n.clamp_min(1))
-    src = torch.gather(order, -1, src_rank)
-    return torch.where(n > 0, src, j)
-
-
-def ordered_sources(active: torch.Tensor) -> torch.Tensor:
-    """(..., M) bool, present slots first -> (..., M) long: slot s shows present obstacle
-    ``floor(s n / M)`` of the n present, so the slots keep the env's order along the start-goal
-    segment (1 of 3: [0, 0, 0]; 2 of 3: [0, 0, 1]) where :func:`padding_sources` cycles
-    ([0, 1, 0]); rows without any obstacle map every slot to itself."""
-    m = active.shape[-1]
-    n = active.sum(-1, keepdim=True)
-    j = torch.arange(m, device=active.device).expand(active.shape)
-    return torch.where(n > 0, torch.div(j * n, m, rounding_mode="floor"), j)
-
-
-def repeat_padding(obstacles: torch.Tensor, src: torch.Tensor | None = None) -> torch.Tensor:
-    """(..., M * F) slots [active, features...] -> the same with every empty slot replaced by a
-    present one (:func:`padding_sources`); rows without any obstacle stay as they are."""
-    ob = obstacles.unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
-    if src is None:
-        src = padding_sources(ob[..., 0] > 0.5)
-    out = torch.gather(ob, -2, src.unsqueeze(-1).expand_as(ob))
-    return out.flatten(-2)
 
 
 class RepeatObstaclePadding(Transform):
@@ -309,7 +277,7 @@ def observation_transforms(
     ``obstacle_velocity`` (state only): add the obstacles' velocities (9) -- what a policy
     needs to tell a moving obstacle from a still one. ``critic="privileged"`` with ``vision``
     also builds ``"critic_observation"`` (module docstring). ``readout`` (vision): a
-    :class:`rmpl.vision.readout.LatentReadout` whose positions and offsets join the observation
+    :class:`rmpl.perception.readout.LatentReadout` whose positions and offsets join the observation
     (``readout_truth``: the simulator's positions in their place, moved per episode by
     ``readout_noise`` m per axis; a diagnostic, or the training input of
     ``obs.readout_train=truth``; ``readout_hold`` and ``readout_padding``: the transform's
@@ -317,11 +285,9 @@ def observation_transforms(
     ``obstacle_features="clearance"`` (state, or vision with a readout):
     :class:`ClearanceFeatures` in place of the obstacle slots; with vision it is
     measured to spheres of ``clearance_radius`` m at the readout's positions
-    (:class:`rmpl.vision.readout.PerceivedObstacles`, key ``"obstacles_seen"``; ``depth_margin``
+    (:class:`rmpl.perception.readout.PerceivedObstacles`, key ``"obstacles_seen"``; ``depth_margin``
     m: each a row of spheres along the camera's ray, a deployment margin; ``depth_side``: the
     row on both sides of the position or only nearer the camera)."""
-    from rmpl.config import UsageError
-
     if obstacle_padding not in ("zeros", "repeat"):
         raise UsageError(f"obs.obstacle_padding={obstacle_padding!r}; allowed: zeros, repeat")
     if critic not in CRITIC_CHOICES:
@@ -400,7 +366,7 @@ def observation_transforms(
     if kind == "vision":
         keys, pre = [*PROPRIO_KEYS, *(["z"] if actor_latent else [])], []
         if readout is not None:
-            from rmpl.vision.readout import LatentReadoutTransform
+            from rmpl.perception.readout import LatentReadoutTransform
 
             pre = [
                 LatentReadoutTransform(
@@ -413,7 +379,7 @@ def observation_transforms(
                 )
             ]
             if obstacle_features == "clearance":
-                from rmpl.vision.readout import PerceivedObstacles
+                from rmpl.perception.readout import PerceivedObstacles
 
                 seen = "obstacles_seen"
                 pre += [

@@ -43,34 +43,10 @@ import torch
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from rmpl.config import UsageError
+from rmpl.memory import update_rounds
+from rmpl.settings import MAX_ENVS, check_collector_config
 
-BACKENDS = ("parallel", "serial")
-MAX_ENVS = 1000  # env seeds 1000 * (seed + 1) + i stay distinct across seeds
 OU_KEYS = ("_ou_prev_noise", "_ou_steps")
-
-
-def update_rounds(step: int, n: int, every: int) -> int:
-    """Update rounds due after the env steps ``step - n + 1 .. step``: one per step that is a
-    multiple of ``every`` (``algo.update_every``; 1: every step), each of ``algo.utd`` updates.
-    The update-to-data ratio is ``utd / every``; counted from the step, so a resumed run keeps
-    the same schedule."""
-    return step // every - (step - n) // every
-
-
-def check_collector_config(cfg) -> int:
-    """``collector.num_envs`` (a positive integer, at most 1000) and ``collector.backend``."""
-    from omegaconf import OmegaConf
-
-    n = OmegaConf.select(cfg, "collector.num_envs", default=1)
-    if not isinstance(n, int) or isinstance(n, bool) or not 0 < n <= MAX_ENVS:
-        raise UsageError(
-            f"collector.num_envs={n!r} must be a positive integer (at most {MAX_ENVS})"
-        )
-    backend = OmegaConf.select(cfg, "collector.backend", default="parallel")
-    if backend not in BACKENDS:
-        raise UsageError(f"collector.backend={backend!r}; allowed: {', '.join(BACKENDS)}")
-    return n
 
 
 def env_seeds(seed: int, n: int, episode: int = 0) -> list[int]:
@@ -206,7 +182,7 @@ class BatchedStore:
     """
 
     def __init__(self, tr, n: int):
-        from rmpl.train import NStep
+        from rmpl.memory import NStep
 
         self.tr, self.keys = tr, tr.replay_keys
         a = tr.cfg.algo

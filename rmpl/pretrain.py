@@ -139,9 +139,49 @@ def pretrain(
     return metrics
 
 
+def ensure_vae(task, vision: dict, rmp: dict, *, checkpoint=None, progress: bool = True):
+    """(VAE in eval mode, info dict) for a vision run: ``checkpoint`` (``obs.vae_checkpoint``)
+    when given, else the cached VAE with the run's settings, pretrained into the cache first when
+    there is none (:func:`pretrain`; parallel sweep jobs: one pretrains, the others wait)."""
+    import fcntl
+
+    from rmpl.vision.cache import (
+        cache_dir,
+        dataset_dir,
+        find_vae,
+        global_rng_kept,
+        load_named_vae,
+        vae_settings,
+    )
+
+    latent = vision["latent_dim"]
+    if checkpoint:
+        return load_named_vae(checkpoint, task, latent)
+    settings = vae_settings(task, vision)
+    found = find_vae(task, settings, latent)
+    if found is not None:
+        print(f"[rmpl] using cached VAE {found[1]['path']}")
+        return found
+    d = cache_dir(settings)
+    d.mkdir(parents=True, exist_ok=True)
+    with (d / ".lock").open("w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if find_vae(task, settings, latent) is None:
+            print(
+                f"[rmpl] no VAE with these settings yet; pretraining one into {d} (rmpl.pretrain)"
+            )
+            with global_rng_kept():  # a cache miss must not change the run (docstring there)
+                pretrain(
+                    task, rmp, vision, out_dir=d, settings=settings,
+                    data_dir=dataset_dir(settings), progress=progress,
+                )  # fmt: skip
+    vae, info = find_vae(task, settings, latent)
+    return vae, {**info, "source": "pretrained"}
+
+
 def pretrain_from_config(cfg: DictConfig, out_dir: Path) -> dict:
     """``rmpl.pretrain``'s task: the VAE for ``cfg``'s env and vision settings, into the cache."""
-    from rmpl.stack import task_config
+    from rmpl.settings import task_config
     from rmpl.vision.cache import cache_dir, dataset_dir, vae_settings
 
     torch.set_num_threads(int(cfg.vision.get("num_threads", 2)))

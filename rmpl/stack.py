@@ -10,29 +10,11 @@ Every builder takes explicit arguments; only the entry points read the Hydra con
 
 from __future__ import annotations
 
-from dataclasses import fields
-
 import torch
 from torchrl.envs import Compose, TransformedEnv
 
-from rmpl.env import TaskConfig, make_env, validate
+from rmpl.env import TaskConfig, make_env
 from rmpl.obs import observation_transforms
-
-
-def task_config(env_cfg: dict, *, pixels: bool) -> TaskConfig:
-    """``TaskConfig`` from the ``env`` config group (unknown keys are an error)."""
-    names = {f.name for f in fields(TaskConfig)}
-    unknown = sorted(set(env_cfg) - names)
-    if unknown:
-        from rmpl.config import UsageError
-
-        raise UsageError(
-            f"env.{unknown[0]} is not a setting of the env; known: {', '.join(sorted(names))}"
-        )
-    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in env_cfg.items()}
-    cfg = TaskConfig(**kw, pixels=pixels)
-    validate(cfg)
-    return cfg
 
 
 def make_rmpflow(
@@ -127,12 +109,12 @@ def make_stack(
     ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
     Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
     positions read off z join the observation (``actor_latent=False``: in place of z)
-    (:mod:`rmpl.vision.readout`; ``readout_truth``:
+    (:mod:`rmpl.perception.readout`; ``readout_truth``:
     the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis;
-    ``readout_hold``, ``readout_padding``: :class:`rmpl.vision.readout.LatentReadoutTransform`'s
+    ``readout_hold``, ``readout_padding``: :class:`rmpl.perception.readout.LatentReadoutTransform`'s
     ``hold`` and ``padding``) (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with
     ``rmp["collision"]`` and a readout): the collision leaf avoids spheres of that radius at the readout's positions
-    (:class:`rmpl.vision.readout.PerceivedObstacles`) instead of the simulator's obstacles;
+    (:class:`rmpl.perception.readout.PerceivedObstacles`) instead of the simulator's obstacles;
     ``depth_margin`` (m) stretches each perceived sphere, the leaf's and the clearance
     features', along the front camera's ray (a deployment margin; ``eval.depth_margin``), on both
     sides of the perceived position or (``depth_side="near"``) only towards the camera."""
@@ -161,7 +143,7 @@ def make_stack(
         readout_padding=readout_padding, depth_margin=depth_margin, depth_side=depth_side,
     )  # fmt: skip
     if perceived:
-        from rmpl.vision.readout import PerceivedObstacles
+        from rmpl.perception.readout import PerceivedObstacles
 
         transforms.append(
             PerceivedObstacles(

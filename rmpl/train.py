@@ -41,8 +41,10 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
-from rmpl.config import UsageError, flatten, hydra_app, to_container
-from rmpl.parallel import check_collector_config, update_rounds
+from rmpl.config import flatten, hydra_app, to_container
+from rmpl.errors import UsageError
+from rmpl.memory import NStep, update_rounds
+from rmpl.settings import check_collector_config, task_config
 from rmpl.timing import PhaseClock, format_timing
 
 REPLAY_KEYS = [
@@ -144,38 +146,6 @@ def readout_training_source(obs: DictConfig) -> tuple[str, float]:
     if noise and src != "truth":
         raise UsageError(f"obs.readout_noise={noise} needs obs.readout_train=truth")
     return src, float(noise)
-
-
-# --------------------------------------------------------------------------- n-step returns
-class NStep:
-    """n-step transitions: R = sum_k gamma^k r_{t+k}, next = s_{t+m}, ``steps_to_next_obs`` = m."""
-
-    def __init__(self, n: int, gamma: float):
-        self.n, self.gamma = n, gamma
-        self.buf: deque[TensorDictBase] = deque()
-
-    def push(self, tr: TensorDictBase) -> list[TensorDictBase]:
-        self.buf.append(tr)
-        out = []
-        done = bool(tr["next", "done"])
-        if len(self.buf) == self.n or done:
-            out.append(self._emit())
-        if done:
-            while self.buf:
-                out.append(self._emit())
-        return out
-
-    def _emit(self) -> TensorDictBase:
-        first = self.buf[0]
-        last = self.buf[-1]
-        ret = sum((self.gamma**k) * tr["next", "reward"] for k, tr in enumerate(self.buf))
-        m = len(self.buf)
-        tr = first.clone()
-        tr["next"] = last["next"].clone()
-        tr["next", "reward"] = ret
-        tr["steps_to_next_obs"] = torch.tensor([m], dtype=torch.int64)
-        self.buf.popleft()
-        return tr
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -293,7 +263,7 @@ def rng_state(env) -> dict:
 
 def _noise_transforms(env) -> list:
     from rmpl.obs import ObstacleNoise
-    from rmpl.vision.readout import LatentReadoutTransform
+    from rmpl.perception.readout import LatentReadoutTransform
 
     kinds = (LatentReadoutTransform, ObstacleNoise)
     return [t for t in getattr(env, "transform", []) if isinstance(t, kinds)]
@@ -319,7 +289,7 @@ class Trainer:
         from rmpl.agent import make_actor, make_critic, make_exploration
         from rmpl.loss import TD3Updater, make_td3_loss
         from rmpl.memory import make_replay
-        from rmpl.stack import make_stack, task_config
+        from rmpl.stack import make_stack
 
         self.cfg, self.run_dir = cfg, run_dir
         torch.manual_seed(cfg.seed)
@@ -330,15 +300,18 @@ class Trainer:
         self.task = task_config(env_cfg, pixels=vision)
         self.vae, self.vae_info = (None, None)
         if vision:
-            from rmpl.vision.cache import resolve_vae
+            from rmpl.pretrain import ensure_vae
 
-            self.vae, self.vae_info = resolve_vae(cfg, self.task)
+            self.vae, self.vae_info = ensure_vae(
+                self.task, to_container(cfg.vision), to_container(cfg.rmp),
+                checkpoint=cfg.obs.get("vae_checkpoint"), progress=bool(cfg.trainer.progress),
+            )  # fmt: skip
         self.readout = None
         readout_train, readout_noise = readout_training_source(cfg.obs)
         if bool(cfg.obs.get("readout", False)):
             if not vision:
                 raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
-            from rmpl.vision.readout import readout_counts, resolve_readout
+            from rmpl.perception.readout import readout_counts, resolve_readout
 
             counts = readout_counts(self.task.num_obstacles, self.task.min_obstacles)
             self.readout, self.vae_info["readout"] = resolve_readout(

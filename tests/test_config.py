@@ -69,7 +69,7 @@ def test_position_head_experiment_changes_only_the_vae():
     """rpl_single_head = rpl_single with a different VAE (shadows, position head, 10-step
     collection episodes): the same policy, task and training; its VAE key differs."""
     from rmpl.config import to_container
-    from rmpl.stack import task_config
+    from rmpl.settings import task_config
     from rmpl.vision.cache import cache_dir, vae_settings
 
     base, head = _compose("experiment=rpl_single"), _compose("experiment=rpl_single_head")

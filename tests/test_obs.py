@@ -8,7 +8,8 @@ from torchrl.envs.utils import check_env_specs
 from rmpl.config import UsageError
 from rmpl.env import TaskConfig
 from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
-from rmpl.obs import observation_transforms, repeat_padding
+from rmpl.obs import observation_transforms
+from rmpl.perception.slots import repeat_padding
 from rmpl.stack import make_stack
 
 

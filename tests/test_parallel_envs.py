@@ -66,7 +66,8 @@ def test_two_parallel_envs_through_the_cli(tmp_path):
     assert len(data) == s["step"] and data["action"].abs().max() <= 1.0
     # the first batched step wrote env 0 then env 1: their reset observations, seeds 1000, 1001
     from rmpl.parallel import env_seeds
-    from rmpl.stack import make_stack, task_config
+    from rmpl.settings import task_config
+    from rmpl.stack import make_stack
 
     cfg = _cfg()
     task = task_config(to_container(cfg.env), pixels=False)
@@ -151,7 +152,8 @@ def test_episode_records_from_tensordicts_equal_the_base_envs(tmp_path):
     """EnvView (what a worker's episode record is computed from) vs the base env itself."""
     from rmpl.parallel import EnvView, episode_result, new_stats
     from rmpl.rollout import EpisodeStats, base_env_of
-    from rmpl.stack import make_stack, task_config
+    from rmpl.settings import task_config
+    from rmpl.stack import make_stack
 
     cfg = _cfg(experiment="rpl_multi_state")
     task = task_config(to_container(cfg.env), pixels=False)

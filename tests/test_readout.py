@@ -1,4 +1,4 @@
-"""The latent readout (rmpl/vision/readout.py): the fit, the transform, and a run that uses it."""
+"""The latent readout (rmpl/perception/readout.py): the fit, the transform, and a run that uses it."""
 
 import json
 import re
@@ -10,8 +10,8 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 from smoke import CONF, compose_cfg, tiny_run
 
-from rmpl.config import UsageError
-from rmpl.vision.readout import (
+from rmpl.errors import UsageError
+from rmpl.perception.readout import (
     LatentReadout,
     LatentReadoutTransform,
     fit_readout,
@@ -237,7 +237,7 @@ def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
 def _tiny_vae_with_collection(tmp_path) -> tuple[str, ...]:
     """A tiny real collection beside an (untrained) VAE, as rmpl.pretrain lays them out; the
     overrides of a short image run with the readout on it."""
-    from rmpl.stack import task_config
+    from rmpl.settings import task_config
     from rmpl.vision.collect import collect_brownian
     from rmpl.vision.dataset import save_dataset
     from rmpl.vision.vae import BetaVAE, save_vae
@@ -358,9 +358,9 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
 
 def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
     from rmpl.env import TaskConfig
+    from rmpl.perception.readout import resolve_readout
     from rmpl.vision.collect import collect_brownian
     from rmpl.vision.dataset import save_dataset
-    from rmpl.vision.readout import resolve_readout
     from rmpl.vision.vae import BetaVAE, save_vae
 
     data = collect_brownian(TaskConfig(pixels=True), rmp={"baseline": True}, size=8,
@@ -388,7 +388,7 @@ def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
 
 
 def test_the_error_split_is_a_per_scene_bias_plus_the_rest():
-    from rmpl.vision.readout import error_split
+    from rmpl.perception.readout import error_split
 
     g = torch.Generator().manual_seed(0)
     groups = torch.arange(400) // 10  # 40 scenes of 10 images
@@ -405,7 +405,7 @@ def test_the_error_split_is_a_per_scene_bias_plus_the_rest():
 
 
 def test_the_error_split_command_rejects_a_missing_vae_in_one_line(tmp_path, capsys):
-    from rmpl.vision.readout import main
+    from rmpl.perception.readout import main
 
     with pytest.raises(SystemExit) as e:
         main([str(tmp_path / "nope")])
@@ -421,7 +421,7 @@ def test_truth_padding_fills_empty_slots_with_present_obstacles():
     from tensordict import TensorDict
 
     from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
-    from rmpl.obs import ordered_sources, padding_sources
+    from rmpl.perception.slots import ordered_sources, padding_sources
 
     active = torch.tensor([[1, 0, 0], [1, 1, 0], [1, 1, 1], [0, 0, 0]], dtype=torch.bool)
     assert ordered_sources(active).tolist() == [[0, 0, 0], [0, 0, 1], [0, 1, 2], [0, 1, 2]]
@@ -455,8 +455,8 @@ def test_perceived_obstacles_feed_the_collision_leaf(tmp_path):
     positions (``obstacles_perceived``), not the simulator's obstacles; the leaf's logged
     output is the one the tree computes from those spheres."""
     from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, SHAPES, TaskConfig
+    from rmpl.perception.readout import PerceivedObstacles
     from rmpl.stack import make_stack
-    from rmpl.vision.readout import PerceivedObstacles
     from rmpl.vision.vae import BetaVAE
 
     torch.manual_seed(0)
@@ -510,8 +510,8 @@ def test_a_depth_margin_stretches_each_perceived_sphere_along_the_camera_ray():
 
     from rmpl.env.scene import Arena
     from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, SHAPES
+    from rmpl.perception.readout import PerceivedObstacles
     from rmpl.rmp.collision import obstacle_distance
-    from rmpl.vision.readout import PerceivedObstacles
 
     hat = torch.tensor([[0.5, 0.1, 0.35, 0.4, -0.2, 0.5]])
     one = PerceivedObstacles(2, 0.06)._call(TensorDict({"obstacles_hat": hat}, [1]))
@@ -548,8 +548,8 @@ def test_a_near_side_depth_margin_keeps_the_half_row_towards_the_camera():
     from tensordict import TensorDict
 
     from rmpl.env.scene import Arena
+    from rmpl.perception.readout import PerceivedObstacles
     from rmpl.rmp.collision import obstacle_distance
-    from rmpl.vision.readout import PerceivedObstacles
 
     hat = torch.tensor([[0.5, 0.1, 0.35]])
     L, r = 0.07, 0.06

@@ -1,4 +1,4 @@
-"""rmpl.vision.set_perception: the network, its fit, the held first reading, and eval.readout=set_cnn."""
+"""rmpl.perception.set_cnn: the network, its fit, the held first reading, and obs.deploy.source=set_cnn."""
 
 import json
 import re
@@ -12,9 +12,9 @@ import torch
 from smoke import compose_cfg, tiny_run
 from tensordict import TensorDict
 
-from rmpl.config import UsageError
-from rmpl.vision.readout import LatentReadoutTransform
-from rmpl.vision.set_perception import SetPerception, fit_perception
+from rmpl.errors import UsageError
+from rmpl.perception.readout import LatentReadoutTransform
+from rmpl.perception.set_cnn import SetPerception, fit_perception
 
 
 def _net(slots=3, size=64, seed=0):
@@ -86,7 +86,7 @@ def test_the_fit_can_start_from_a_vae_encoder():
 
 
 def test_the_weights_digest_tells_encoders_apart_by_value_name_and_shape():
-    from rmpl.vision.set_perception import weights_digest
+    from rmpl.perception.set_cnn import weights_digest
 
     st = {"a.weight": torch.arange(6.0).reshape(2, 3), "a.bias": torch.zeros(2)}
     d = weights_digest(st)
@@ -145,7 +145,7 @@ def test_the_start_miss_is_the_set_error_of_the_slots():
 def test_a_collection_of_one_image_per_scene_with_given_counts():
     from omegaconf import OmegaConf
 
-    from rmpl.stack import task_config
+    from rmpl.settings import task_config
     from rmpl.vision.collect import collect_brownian
     from rmpl.vision.train_vae import scene_ids
 

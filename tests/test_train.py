@@ -11,7 +11,7 @@ from smoke import compose_cfg, tiny_run
 from tensordict import TensorDict
 
 from rmpl.config import UsageError
-from rmpl.parallel import update_rounds
+from rmpl.memory import update_rounds
 from rmpl.train import Trainer, extend_run, load_checkpoint, train
 
 SMALL = tiny_run(160)

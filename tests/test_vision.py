@@ -496,7 +496,7 @@ def test_mlp_probe_reads_what_a_linear_probe_cannot():
 
 def test_reprobe_reproduces_the_pretrain_split_and_adds_mlp_probes(tmp_path):
     from rmpl.pretrain import pretrain
-    from rmpl.stack import task_config
+    from rmpl.settings import task_config
     from rmpl.vision.cache import vae_settings
     from rmpl.vision.probe import reprobe
 

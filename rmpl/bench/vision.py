@@ -6,7 +6,7 @@
                                  (tensordict bookkeeping included)
     vae_train_images_per_s_{1thread,2threads}   training throughput at batch 128 (train_vae
                                  uses 2 threads by default; on a busy machine 1 is faster)
-    set_cnn_latency_b1_ms        median ms of the set perception (rmpl.vision.set_perception, 3
+    set_cnn_latency_b1_ms        median ms of the set perception (rmpl.perception.set_cnn, 3
                                  slots) on one image: eval.readout=set_cnn runs it once per
                                  episode (target <= 2, as a reading at every step would need)
     set_cnn_train_images_per_s   its training throughput at batch 128, one thread (how long
@@ -78,7 +78,7 @@ def run(quick: bool = False, image_size: int = 64, latent_dim: int = 16) -> dict
         torch.set_num_threads(threads)
         train[threads] = _median_ms(step, 3 if quick else 10, warmup=2)
     torch.set_num_threads(1)
-    from rmpl.vision.set_perception import SetPerception, _Positions, perception_loss
+    from rmpl.perception.set_cnn import SetPerception, _Positions, perception_loss
     from rmpl.vision.vae import to_float_image
 
     torch.manual_seed(0)

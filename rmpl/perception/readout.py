@@ -15,7 +15,7 @@ present obstacle (:func:`padded_labels`), so that on fewer obstacles than slots 
 its spare slots at obstacles that are there rather than at the positions a 3-obstacle scene would
 have (session 17's phantom slots, docs/learning.md)::
 
-    obstacles_hat_s = W_s^T [z, 1] ~ p_src(s)     src: rmpl.obs.ordered_sources or padding_sources
+    obstacles_hat_s = W_s^T [z, 1] ~ p_src(s)     src: rmpl.perception.slots.ordered_sources or padding_sources
 
 The privileged labels enter pretraining only, as for the position head (``vision.label_weight``);
 at run time the readout sees nothing but z. Because it is linear in z, it adds no information:
@@ -43,6 +43,8 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from rmpl.errors import UsageError
+from rmpl.perception.slots import ordered_sources, padding_sources, repeat_padding
 from rmpl.vision.probe import ridge_fit, ridge_predict
 
 FORMAT = "rmpl-latent-readout"
@@ -100,11 +102,9 @@ class LatentReadout:
 
 def padded_labels(obstacles: torch.Tensor, mask: torch.Tensor, how: str) -> torch.Tensor:
     """(N, M, 3) positions with ``mask`` (N, M), present slots first -> (N, M, 3) with every
-    empty slot a copy of a present obstacle: ``ordered`` (:func:`rmpl.obs.ordered_sources`, the
-    slots keep their order along the segment) or ``repeat`` (:func:`rmpl.obs.padding_sources`,
+    empty slot a copy of a present obstacle: ``ordered`` (:func:`rmpl.perception.slots.ordered_sources`, the
+    slots keep their order along the segment) or ``repeat`` (:func:`rmpl.perception.slots.padding_sources`,
     cycling); rows without any obstacle are returned as they are."""
-    from rmpl.obs import ordered_sources, padding_sources
-
     if how not in PADDINGS:
         raise ValueError(f"readout padding {how!r}: one of {', '.join(PADDINGS)}")
     src = (padding_sources if how == "repeat" else ordered_sources)(mask)
@@ -185,7 +185,6 @@ def resolve_readout(
     beside it, fitted from the VAE's own collection (its folder's ``dataset/``, else
     ``outputs/vae/data_*`` from the VAE's recorded settings) the first time it is asked for.
     ``setting`` names what asked for it in a usage error."""
-    from rmpl.config import UsageError
     from rmpl.vision.cache import global_rng_kept
 
     vdir = Path(vae_path).parent
@@ -216,7 +215,6 @@ def _fit_and_save(
     setting: str,
 ) -> None:
     """Fit the readout of :func:`resolve_readout` on the VAE's collection and save it to ``path``."""
-    from rmpl.config import UsageError
     from rmpl.vision.cache import dataset_dir
     from rmpl.vision.dataset import load_dataset
     from rmpl.vision.probe import encode_dataset
@@ -264,8 +262,8 @@ class LatentReadoutTransform(Transform):
     plus this offset has seen errors of the size it meets when deployed on the readout.
 
     ``padding`` (truth only): what the empty slots read -- ``zeros`` (the env's empty slots, at
-    the origin), ``repeat`` (a copy of a present obstacle, cycling, :func:`rmpl.obs.padding_sources`,
-    as the state policies use) or ``ordered`` (:func:`rmpl.obs.ordered_sources`: copies that keep
+    the origin), ``repeat`` (a copy of a present obstacle, cycling, :func:`rmpl.perception.slots.padding_sources`,
+    as the state policies use) or ``ordered`` (:func:`rmpl.perception.slots.ordered_sources`: copies that keep
     the slots' order along the segment). The same world either way; which form a policy trained
     on 3 obstacles reads best on fewer is what ``eval.readout=truth_repeat|truth_ordered`` measures.
 
@@ -274,7 +272,7 @@ class LatentReadoutTransform(Transform):
     the episode; the offsets from the hand still follow x. The readout's error grows once the
     arm moves (docs/learning.md, Session 11); a static obstacle does not.
 
-    ``readout`` may instead be a :class:`rmpl.vision.set_perception.SetPerception`, which reads
+    ``readout`` may instead be a :class:`rmpl.perception.set_cnn.SetPerception`, which reads
     the image (its ``in_key``, ``"pixels"``) rather than z (``eval.readout=set_cnn``, with
     ``hold``)."""
 
@@ -296,7 +294,7 @@ class LatentReadoutTransform(Transform):
         if hold and truth:
             raise ValueError("readout hold reads z once per episode; truth=True reads no z")
         self.hold, self.held = bool(hold), None
-        # what the readout reads: z, or the image for rmpl.vision.set_perception.SetPerception
+        # what the readout reads: z, or the image for rmpl.perception.set_cnn.SetPerception
         self.source = getattr(readout, "in_key", "z")
         ins = [self.source, "ee_pos"] + (["goal_pos", "obstacles"] if truth else [])
         super().__init__(in_keys=ins, out_keys=list(self.OUT))
@@ -316,8 +314,6 @@ class LatentReadoutTransform(Transform):
             goal = td.get("goal_pos")
             ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
             if self.padding != "zeros":
-                from rmpl.obs import ordered_sources, padding_sources, repeat_padding
-
                 fn = padding_sources if self.padding == "repeat" else ordered_sources
                 ob = repeat_padding(ob.flatten(-2), fn(ob[..., 0] > 0.5)).unflatten(
                     -1, ob.shape[-2:]
@@ -490,7 +486,7 @@ def vae_and_collection(vae_dir: Path) -> tuple:
 
 def main(argv: list[str] | None = None) -> None:
     """Print how the readout's error on a VAE's collection splits into a per-scene bias and a
-    within-scene part: ``python -m rmpl.vision.readout VAE_DIR [--images N]`` (in-sample: the
+    within-scene part: ``python -m rmpl.perception.readout VAE_DIR [--images N]`` (in-sample: the
     images the readout was fitted on)."""
     import argparse
 

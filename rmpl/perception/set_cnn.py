@@ -1,5 +1,5 @@
 """The goal and the obstacle *set* read off the first image by a CNN: a perception for the
-clearance policies with no VAE bottleneck (``eval.readout=set_cnn``; not the paper's).
+clearance policies with no VAE bottleneck (``obs.deploy.source=set_cnn``; not the paper's).
 
 The clearance policies (``obs.obstacle_features=clearance``) read the arm's distance to spheres
 at perceived obstacle positions, a minimum over the set, so what a perception has to get right
@@ -16,25 +16,23 @@ The network is the beta-VAE encoder's conv stack (fresh weights) with a 256-unit
 ``3 + 3K`` outputs, de-standardised per axis with the training labels' mean and std, trained by
 Adam (cosine decay) on ``L``. The linear readout of z misses by 2.8 / 3.6 / 4.4 cm on 1 / 2 / 3
 obstacles, and such a CNN's miss fell with the number of training scenes (4.3 -> 2.8 cm from
-611 to 2443 scenes; docs/results.md, session 22). So the collection here is one image per scene
+611 to 2443 scenes). So the collection here is one image per scene
 (:func:`rmpl.vision.collect.collect_brownian` with ``episode_length=1``: the arm at its start
 pose), many scenes, and the perception reads the episode's first image once and holds it
-(:class:`rmpl.vision.readout.LatentReadoutTransform` with ``hold``): B's and C's obstacles are
+(:class:`rmpl.perception.readout.LatentReadoutTransform` with ``hold``): B's and C's obstacles are
 static, and the start image is the one the collection shows.
 
-``python -m rmpl.vision.set_perception experiment=TRAINING_EXPERIMENT`` collects and fits the
-perception for that experiment's images ahead of an evaluation (``eval.perception.*`` settings;
-``debug=smoke`` for a tiny one) and prints the held-out set errors; ``rmpl.eval
-eval.readout=set_cnn`` finds it in the cache or makes it (from the training run's env).
+A run deploys it with ``obs.deploy.source=set_cnn`` (``perception=set_cnn``): ``rmpl.eval``
+finds it in the cache or makes it, from the training run's env and ``obs.deploy.cnn`` settings
+(:func:`perception_for_run`; ``debug=smoke`` makes a tiny one).
 
-``eval.perception.init=vae`` starts the conv stack from the training run's VAE encoder instead
-of fresh weights (then fine-tuned the same way; only through ``rmpl.eval``, which has the run):
-a network fitted from scratch on C's two seen shapes places them within 1.7 cm and misses the
-unseen cylinder by 6.3 cm (docs/results.md, session 24).
+``obs.deploy.cnn.init=vae`` (the default) starts the conv stack from the run's VAE encoder instead
+of fresh weights (then fine-tuned the same way): a network fitted from scratch on C's two seen
+shapes placed them within 1.7 cm and missed the unseen cylinder by 6.3 cm.
 
 Cached under ``outputs/perception/set_cnn_<key>/`` (``model.pt``, ``metrics.json``); the
 collection has a key of its own (``data_<key>/``). The held-out set errors per obstacle count
-(20% of the scenes, :func:`rmpl.vision.readout.held_out_scenes`) are in ``metrics.json``; the
+(20% of the scenes, :func:`rmpl.perception.readout.held_out_scenes`) are in ``metrics.json``; the
 model kept is the one fitted on the other 80%.
 """
 
@@ -48,6 +46,8 @@ from pathlib import Path
 
 import torch
 from torch import nn
+
+from rmpl.errors import UsageError
 
 FORMAT = "rmpl-set-perception"
 ROOT = Path("outputs") / "perception"
@@ -163,8 +163,8 @@ def fit_set(
 
 class SetPerception(nn.Module):
     """uint8 images (..., H, W, 3) -> (goal (..., 3), obstacles (..., 3 K)): the module
-    docstring's network. Stands where a :class:`rmpl.vision.readout.LatentReadout` stands in
-    :class:`rmpl.vision.readout.LatentReadoutTransform` (it reads ``in_key``, not z)."""
+    docstring's network. Stands where a :class:`rmpl.perception.readout.LatentReadout` stands in
+    :class:`rmpl.perception.readout.LatentReadoutTransform` (it reads ``in_key``, not z)."""
 
     in_key = "pixels"
 
@@ -252,7 +252,7 @@ def fit_perception(
     the other 20%: ``{"goal_rms_cm", "by_count": {n: {miss_rms_cm, miss_p90_cm, phantom_rms_cm,
     images}}, "train_images", "held_images"}``). ``init_trunk``: a beta-VAE encoder's state dict
     to start the conv stack from (then fine-tuned with the head); None: fresh weights."""
-    from rmpl.vision.readout import held_out_scenes
+    from rmpl.perception.readout import held_out_scenes
     from rmpl.vision.train_vae import scene_ids
     from rmpl.vision.vae import to_float_image
 
@@ -425,59 +425,15 @@ def format_metrics(metrics: dict) -> str:
     return "\n".join(lines)
 
 
-INITS = ("fresh", "vae")
-
-
-def perception_settings_from(perception: dict) -> tuple[int, int, int, str]:
-    """(scenes, epochs, seed, init) of an ``eval.perception`` config; bad values raise
-    UsageError."""
-    from rmpl.config import UsageError
-
-    scenes, epochs, seed = perception["scenes"], perception["epochs"], perception["seed"]
-    for name, v, lo in (("scenes", scenes, 10), ("epochs", epochs, 1), ("seed", seed, 0)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise UsageError(f"eval.perception.{name}={v!r} must be an integer >= {lo}")
-    init = perception.get("init", "fresh")
-    if init not in INITS:
-        raise UsageError(f"eval.perception.init={init!r}; allowed: {', '.join(INITS)}")
-    return scenes, epochs, seed, init
-
-
-def perception_for_run(
-    env_cfg: dict, rmp: dict, slots: int, perception: dict, progress=True, vae=None, vae_path=None
-):
-    """:func:`resolve_set_perception` for a training run's ``env`` and ``rmp`` config (its images
-    and obstacle shapes: for C, the seen shapes only) and an ``eval.perception`` config; with
-    ``eval.perception.init=vae`` the conv stack starts from the run's VAE encoder (``vae``, a
+def perception_for_run(task, rmp: dict, slots: int, cnn, progress=True, vae=None, vae_path=None):
+    """:func:`resolve_set_perception` for a training run's task (its images and obstacle shapes:
+    for C, the seen shapes only) and ``cnn`` (:class:`rmpl.settings.CnnSettings`); with
+    ``cnn.init=vae`` the conv stack starts from the run's VAE encoder (``vae``, a
     :class:`rmpl.vision.vae.BetaVAE`, loaded from ``vae_path``)."""
-    from rmpl.config import UsageError
-    from rmpl.stack import task_config
-
-    scenes, epochs, seed, init = perception_settings_from(perception)
     init_vae = None
-    if init == "vae":
+    if cnn.init == "vae":
         if vae is None or vae_path is None:
-            raise UsageError("eval.perception.init=vae needs a run with a VAE (rmpl.eval run=DIR)")
+            raise UsageError("obs.deploy.cnn.init=vae needs a run with a VAE (rmpl.eval run=DIR)")
         init_vae = (Path(vae_path).parent.name, vae.encoder.state_dict())
-    task = task_config(env_cfg, pixels=True)
-    return resolve_set_perception(task, rmp=rmp, slots=slots, scenes=scenes, epochs=epochs,
-                                  seed=seed, progress=progress, init_vae=init_vae)  # fmt: skip
-
-
-def _main(cfg, out_dir: Path) -> None:
-    from rmpl.config import to_container
-
-    torch.set_num_threads(int(cfg.threads))
-    env = to_container(cfg.env)
-    net, where = perception_for_run(env, to_container(cfg.rmp), int(env["num_obstacles"]),
-                                    to_container(cfg.eval.perception),
-                                    progress=bool(cfg.trainer.progress))  # fmt: skip
-    metrics = json.loads((where / "metrics.json").read_text())
-    print(f"set perception: {where}")
-    print(format_metrics(metrics))
-
-
-if __name__ == "__main__":
-    from rmpl.config import hydra_app
-
-    hydra_app(_main, "set_perception")()
+    return resolve_set_perception(task, rmp=rmp, slots=slots, scenes=cnn.scenes, epochs=cnn.epochs,
+                                  seed=cnn.seed, progress=progress, init_vae=init_vae)  # fmt: skip

@@ -1,5 +1,6 @@
-"""Which VAE a vision run uses: a named checkpoint, a cached one with matching settings, or a
-freshly pretrained one (never a silent random encoder).
+"""Which VAE a vision run uses: a named checkpoint or a cached one with matching settings (a
+lookup only: on a miss the entry point pretrains one with :func:`rmpl.pretrain.ensure_vae`; never
+a silent random encoder).
 
 The cache key hashes everything that changes what the encoder sees or produces: image size,
 camera, obstacle shapes, the dataset (size, episode length, OU noise, seed) and every training
@@ -21,6 +22,7 @@ from pathlib import Path
 
 from rmpl.env import TaskConfig
 from rmpl.env.scene import Arena
+from rmpl.errors import UsageError
 
 VAE_ROOT = Path("outputs") / "vae"
 
@@ -63,8 +65,7 @@ OPTIONAL_DEFAULTS = {"label_weight": 0.0}
 
 
 def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
-    from rmpl.config import UsageError
-
+    """What the cache key hashes (module docstring), from the env and the ``vision`` settings."""
     if task.image_size % 32:
         raise UsageError(
             f"env.image_size={task.image_size}: the beta-VAE needs a multiple of 32 (64 or 128)"
@@ -123,51 +124,29 @@ def dataset_dir(settings: dict, root: Path = VAE_ROOT) -> Path:
     return root / f"data_{settings['image_size']}px_{_key(data)}"
 
 
-def resolve_vae(cfg, task: TaskConfig):
-    """(VAE in eval mode, info dict) for a vision run; pretrains into the cache when needed."""
-    from rmpl.config import UsageError, to_container
+def load_named_vae(path, task: TaskConfig, latent_dim: int):
+    """(VAE in eval mode, info dict) of ``obs.vae_checkpoint=path``; a bad file is a usage error."""
     from rmpl.vision.vae import CheckpointError, load_vae
 
-    vision = to_container(cfg.vision)
-    path = cfg.obs.get("vae_checkpoint")
-    if path:
-        try:
-            vae, meta = load_vae(
-                path, expect_image_size=task.image_size, expect_latent_dim=vision["latent_dim"]
-            )
-        except (CheckpointError, FileNotFoundError) as e:
-            raise UsageError(f"obs.vae_checkpoint={path}: {e}") from None
-        return vae, {"source": "checkpoint", "path": str(path), "meta": meta}
-    settings = vae_settings(task, vision)
-    d = cache_dir(settings)
-    ckpt = d / "vae.pt"
-    if ckpt.exists():
-        vae, meta = load_vae(
-            ckpt, expect_image_size=task.image_size, expect_latent_dim=vision["latent_dim"]
-        )
-        print(f"[rmpl] using cached VAE {ckpt}")
-        return vae, {"source": "cache", "path": str(ckpt), "settings": settings}
-    import fcntl
-
-    d.mkdir(parents=True, exist_ok=True)
-    with (d / ".lock").open("w") as lock:  # parallel sweep jobs: one pretrains, the others wait
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        if not ckpt.exists():
-            print(
-                f"[rmpl] no VAE with these settings yet; pretraining one into {d} (rmpl.pretrain)"
-            )
-            from rmpl.pretrain import pretrain
-
-            progress = bool(cfg.trainer.progress)
-            with global_rng_kept():  # a cache miss must not change the run (docstring there)
-                pretrain(
-                    task, to_container(cfg.rmp), vision, out_dir=d, settings=settings,
-                    data_dir=dataset_dir(settings), progress=progress,
-                )  # fmt: skip
-    vae, meta = load_vae(
-        ckpt, expect_image_size=task.image_size, expect_latent_dim=vision["latent_dim"]
-    )
-    return vae, {"source": "pretrained", "path": str(ckpt), "settings": settings}
+    try:
+        vae, meta = load_vae(path, expect_image_size=task.image_size, expect_latent_dim=latent_dim)
+    except (CheckpointError, FileNotFoundError) as e:
+        raise UsageError(f"obs.vae_checkpoint={path}: {e}") from None
+    return vae, {"source": "checkpoint", "path": str(path), "meta": meta}
 
 
-__all__ = ["cache_dir", "dataset_dir", "global_rng_kept", "resolve_vae", "vae_settings"]
+def find_vae(task: TaskConfig, settings: dict, latent_dim: int):
+    """(VAE in eval mode, info dict) of the cached VAE with these :func:`vae_settings`, or None
+    when there is none yet (a lookup: it never pretrains)."""
+    from rmpl.vision.vae import load_vae
+
+    ckpt = cache_dir(settings) / "vae.pt"
+    if not ckpt.exists():
+        return None
+    vae, _ = load_vae(ckpt, expect_image_size=task.image_size, expect_latent_dim=latent_dim)
+    return vae, {"source": "cache", "path": str(ckpt), "settings": settings}
+
+
+__all__ = [
+    "cache_dir", "dataset_dir", "find_vae", "global_rng_kept", "load_named_vae", "vae_settings",
+]  # fmt: skip

@@ -81,6 +81,14 @@ def check_train_config(cfg: DictConfig) -> None:
         raise UsageError(f"algo.noise={a.noise!r}; allowed: gaussian, ou")
     if a.get("matmul_precision", "ieee") not in ("ieee", "bf16"):
         raise UsageError(f"algo.matmul_precision={a.matmul_precision!r}; allowed: ieee, bf16")
+    path = a.get("update_path", "fast")  # the TD3 update: rmpl.td3_fast or TorchRL's TD3Loss
+    if path not in ("fast", "torchrl"):
+        raise UsageError(f"algo.update_path={path!r}; allowed: fast, torchrl")
+    if path == "torchrl" and cfg.obs.get("critic", "same") == "privileged":
+        raise UsageError(
+            "algo.update_path=torchrl cannot train obs.critic=privileged (TorchRL's TD3Loss gives "
+            "the critic only the actor's observation); use algo.update_path=fast"
+        )
     if cfg.obs.kind not in ("state", "vision"):
         raise UsageError(f"obs={cfg.obs.kind!r}; allowed: state, vision")
     if not str(cfg.device).startswith(("cpu", "cuda")):
@@ -290,6 +298,7 @@ class Trainer:
         from rmpl.loss import TD3Updater, make_td3_loss
         from rmpl.memory import make_replay
         from rmpl.stack import make_stack
+        from rmpl.td3_fast import FastTD3Updater
 
         self.cfg, self.run_dir = cfg, run_dir
         torch.manual_seed(cfg.seed)
@@ -370,7 +379,9 @@ class Trainer:
             policy_noise=a.policy_noise,
             noise_clip=a.noise_clip,
         )
-        self.updater = TD3Updater(
+        # algo.update_path: the same TD3 update, hand-written (fast) or on TorchRL's TD3Loss
+        updater = FastTD3Updater if a.get("update_path", "fast") == "fast" else TD3Updater
+        self.updater = updater(
             loss, lr_actor=a.lr, lr_critic=a.lr_critic, policy_delay=a.policy_delay, tau=a.tau,
             bc_weight=a.bc_weight, actor_l2=a.actor_l2, normalize_q=a.normalize_q,
             fused=str(cfg.device) == "cpu" or None,

@@ -1,8 +1,9 @@
 """Actor/critic/exploration builders and the TD3 update, checked against TD3 written out by hand.
 
 The hand computations call the real TorchRL modules with the loss's parameters (``to_module``)
-and take gradients with autograd; the updater's fast path uses a hand-written backward, its
-reference path ``TD3Loss``.
+and take gradients with autograd; both updaters are checked against them: ``rmpl.loss.TD3Updater``
+(TorchRL's ``TD3Loss``) and ``rmpl.td3_fast.FastTD3Updater`` (hand-written backward; checked
+against ``TD3Loss`` itself in tests/test_td3_fast.py).
 """
 
 import pytest
@@ -17,6 +18,7 @@ from torchrl.modules import ValueOperator
 from rmpl.agent import make_actor, make_critic, make_exploration
 from rmpl.loss import TD3Updater, make_td3_loss
 from rmpl.memory import make_replay
+from rmpl.td3_fast import FastTD3Updater
 
 OBS, ACT, B = 5, 3, 12
 GAMMA, SIGMA_P, CLIP = 0.9, 0.2, 0.5
@@ -30,7 +32,8 @@ def build(fast=True, seed=0, lr=1e-3, lr_critic=None, policy_delay=2, loss_funct
     critic = make_critic(OBS_SPEC, ACT_SPEC, hidden=(24, 24))
     loss = make_td3_loss(actor, critic, ACT_SPEC, gamma=GAMMA, loss_function=loss_function)
     lr_c = lr if lr_critic is None else lr_critic
-    return TD3Updater(loss, lr, lr_c, policy_delay=policy_delay, fast=fast, **kw)
+    cls = FastTD3Updater if fast else TD3Updater
+    return cls(loss, lr, lr_c, policy_delay=policy_delay, **kw)
 
 
 def batch(seed=1, weights=True, demos=False, n=B):
@@ -151,7 +154,8 @@ def test_critic_module_passed_in_reads_the_trained_q1(fast):
     torch.manual_seed(0)
     actor = make_actor(OBS_SPEC, ACT_SPEC, hidden=(16, 16))
     critic = make_critic(OBS_SPEC, ACT_SPEC, hidden=(24, 24))
-    up = TD3Updater(make_td3_loss(actor, critic, ACT_SPEC), lr_critic=1e-2, fast=fast)
+    cls = FastTD3Updater if fast else TD3Updater
+    up = cls(make_td3_loss(actor, critic, ACT_SPEC), lr_critic=1e-2)
     td = batch()
     q_before = critic(td.select("observation", "action").clone())["state_action_value"]
     for i in range(3):
@@ -362,33 +366,6 @@ def test_critic_warmup_freezes_the_actor_but_not_the_targets(fast):
     assert not _changed(a0, lm.actor_network_params)
 
 
-@pytest.mark.parametrize(
-    "extras, loss_function", [(False, "l2"), (True, "l2"), (False, "smooth_l1"), (True, "l1")]
-)
-def test_fast_path_matches_td3loss(extras, loss_function):
-    kw = dict(bc_weight=1.0, actor_l2=0.1, normalize_q=True) if extras else {}
-    runs = []
-    for fast in (False, True):
-        up = build(fast=fast, lr=1e-3, loss_function=loss_function, **kw)
-        torch.manual_seed(42)
-        outs = []
-        for i in range(6):
-            td = batch(seed=10 + i, demos=True)
-            td["steps_to_next_obs"] = (torch.arange(B) % 3 + 1).reshape(B, 1)
-            outs.append((up.update(td), td["td_error"]))
-        runs.append((up, outs))
-    (ref, ref_outs), (fast, fast_outs) = runs
-    assert fast.fast and not ref.fast
-    for (o1, d1), (o2, d2) in zip(ref_outs, fast_outs):
-        assert o1.keys() == o2.keys()
-        for k in o1:
-            assert o2[k] == pytest.approx(o1[k], rel=1e-4, abs=1e-6)
-        torch.testing.assert_close(d2, d1, rtol=1e-4, atol=1e-6)
-    s1, s2 = ref.loss.state_dict(), fast.loss.state_dict()
-    for k in s1:
-        torch.testing.assert_close(s2[k], s1[k], rtol=1e-4, atol=2e-5)
-
-
 def _training_run(fast, seed=3, steps=12):
     torch.manual_seed(seed)
     rb = make_replay(capacity=200, batch_size=16, seed=seed)
@@ -412,7 +389,7 @@ def test_critic_fits_rewards():
     torch.manual_seed(0)
     actor = make_actor(OBS_SPEC, ACT_SPEC, hidden=(16, 16))
     critic = make_critic(OBS_SPEC, ACT_SPEC, hidden=(64, 64))
-    up = TD3Updater(make_td3_loss(actor, critic, ACT_SPEC, gamma=0.0))
+    up = FastTD3Updater(make_td3_loss(actor, critic, ACT_SPEC, gamma=0.0))
     td = batch(seed=2, n=32)
     td["next", "reward"] = td["observation"][:, :1] * td["action"][:, :1]
     first = up.update(td.clone())["loss_qvalue"]
@@ -434,16 +411,6 @@ def test_updater_state_round_trip():
     torch.manual_seed(0)
     o2 = other.update(batch(seed=7))
     assert o1 == pytest.approx(o2)
-
-
-def test_fast_path_needs_known_networks():
-    torch.manual_seed(0)
-    actor = make_actor(OBS_SPEC, ACT_SPEC, activation=nn.ELU)
-    loss = make_td3_loss(actor, make_critic(OBS_SPEC, ACT_SPEC), ACT_SPEC)
-    with pytest.raises(TypeError):
-        TD3Updater(loss, fast=True)
-    up = TD3Updater(loss, fast=False)
-    assert "loss_qvalue" in up.update(batch())
 
 
 def test_bf16_matmuls_stay_close_to_fp32():
@@ -487,7 +454,7 @@ def test_update_flops_match_torch_flop_counter():
         counts = []
         for actor_step in (False, True):
             with FlopCounterMode(display=False) as fc:
-                up._update_fast(td.clone(), actor_step)
+                up._step(td.clone(), actor_step)
             counts.append(fc.get_total_flops())
         assert counts[1] > counts[0] > 0
         expected = counts[0] + (counts[1] - counts[0]) / up.policy_delay
@@ -502,7 +469,7 @@ def _asymmetric(extras=False, lr=1e-3, policy_delay=2):
     assert critic.in_keys == ["critic_observation", "action"]
     loss = make_td3_loss(actor, critic, ACT_SPEC, gamma=GAMMA)
     kw = dict(bc_weight=1.0, actor_l2=0.1, normalize_q=True) if extras else {}
-    up = TD3Updater(loss, lr, lr, policy_delay=policy_delay, **kw)
+    up = FastTD3Updater(loss, lr, lr, policy_delay=policy_delay, **kw)
     td = batch(demos=True)
     g = torch.Generator().manual_seed(100)
     td["critic_observation"] = torch.randn(B, 7, generator=g)
@@ -552,7 +519,7 @@ def test_asymmetric_critic_needs_the_fast_path():
     critic = make_critic(spec, ACT_SPEC, hidden=(24, 24), obs_key="critic_observation")
     loss = make_td3_loss(actor, critic, ACT_SPEC, gamma=GAMMA)
     with pytest.raises(ValueError, match="asymmetric"):
-        TD3Updater(loss, fast=False)
+        TD3Updater(loss)
 
 
 @pytest.mark.parametrize("fast", [True, False])

@@ -83,7 +83,7 @@ def test_recipe_budget_counts_what_a_real_run_does(tmp_path):
 
     over = ("debug=smoke", "trainer.eval_every=100", "trainer.record_every=0",
             "trainer.record_eval=false", "trainer.progress=false", "env.horizon=30")  # fmt: skip
-    b = recipe_budget("rpl_single_state", over)
+    b = recipe_budget("rpl_single", ("recipe=teacher", "obs=state", *over))
     # debug=smoke caps: 100 demonstration steps + 2 DAgger rounds of 100; BC 20 per fit
     assert (b["demo_steps"], b["rl_steps"], b["bc_updates"], b["critic_updates"]) == (
         300,
@@ -92,7 +92,7 @@ def test_recipe_budget_counts_what_a_real_run_does(tmp_path):
         20,
     )
     assert b["labels"] and b["horizon"] == 30
-    train(compose_cfg(*over, experiment="rpl_single_state"), tmp_path)
+    train(compose_cfg(*over, experiment="rpl_single", recipe="teacher"), tmp_path)
     evals = [json.loads(line) for line in (tmp_path / "evals.jsonl").read_text().splitlines()]
     assert b["eval_episodes"] == 2 * len(evals) == 2 * 3
     assert evals[0]["after"] == "demos+bc_pretrain" and evals[0]["step"] >= b["demo_steps"]

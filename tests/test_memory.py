@@ -16,6 +16,7 @@ from rmpl.memory import (
     set_beta,
     write_priorities,
 )
+from rmpl.td3_fast import FastTD3Updater
 
 OBS, ACT = 6, 2
 
@@ -134,7 +135,7 @@ def _updater(seed=0, fast=True):
     loss = make_td3_loss(
         make_actor(obs, act, hidden=(16, 16)), make_critic(obs, act, hidden=(32, 32)), act
     )
-    return TD3Updater(loss, fast=fast)
+    return (FastTD3Updater if fast else TD3Updater)(loss)
 
 
 @pytest.mark.parametrize("fast", [True, False])
@@ -144,7 +145,7 @@ def test_td3_writes_abs_td_error_as_priority(fast):
     rb.extend(transitions(64))
     before = tree_priorities(rb, 64).clone()
     up = _updater(fast=fast)
-    assert up.fast == fast
+    assert up.path == ("fast" if fast else "torchrl")
     batch = rb.sample()
     up.update(batch)
     rb.update_tensordict_priority(batch)

@@ -210,6 +210,20 @@ def test_updater_settings_come_from_the_config(tmp_path):
     assert Trainer(_cfg(), tmp_path / "b").updater.matmul_precision == "ieee"
 
 
+def test_algo_update_selects_the_td3_implementation(tmp_path):
+    """algo.update_path: the hand-written update (rmpl.td3_fast, the default) or TorchRL's TD3Loss."""
+    from rmpl.loss import TD3Updater
+    from rmpl.td3_fast import FastTD3Updater
+
+    assert isinstance(Trainer(_cfg(), tmp_path / "a").updater, FastTD3Updater)
+    tr = Trainer(_cfg("++algo.update_path=torchrl"), tmp_path / "b")
+    assert type(tr.updater) is TD3Updater and tr.updater.path == "torchrl"
+    with pytest.raises(UsageError, match="algo.update_path='adam'; allowed: fast, torchrl"):
+        train(_cfg("++algo.update_path=adam"), tmp_path / "c")
+    with pytest.raises(UsageError, match="update_path=torchrl cannot train obs.critic=privileged"):
+        train(_cfg("++algo.update_path=torchrl", "obs.critic=privileged"), tmp_path / "d")
+
+
 def test_saving_best_keeps_the_last_checkpoints_replay(tmp_path):
     """best.pt is written without a replay; it must not delete the replay folder that
     checkpoint.pt points at (a kill before the next checkpoint would leave no resumable run)."""

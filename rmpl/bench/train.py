@@ -5,8 +5,12 @@ the prioritized replay (300 000 capacity), the critic step, the delayed actor st
 call), the Polyak target update, and writing ``|delta|`` back as priorities. Sizes are the
 paper's (actor 2x100 Tanh, critic 2x500 ReLU, action 7) with a 60-wide observation.
 
-Variants: ``torchrl`` (``TD3Loss`` + ``SoftUpdate``, the reference), ``fast`` (the default path,
-fp32) and ``bf16`` (the fast path with bfloat16 matrix-product inputs, opt-in).
+Variants, timed in the same run, interleaved: ``torchrl`` (:class:`rmpl.loss.TD3Updater`:
+TorchRL's ``TD3Loss`` + ``SoftUpdate``, ``algo.update_path=torchrl``), ``fast``
+(:class:`rmpl.td3_fast.FastTD3Updater`, fp32, ``algo.update_path=fast``, the default) and ``bf16``
+(the fast path with bfloat16 matrix-product inputs, opt-in). ``td3_speedup_vs_torchrl`` (target
+>= 1.3) is why :mod:`rmpl.td3_fast` exists at all: below it, it would go and training would
+run on TorchRL's loss alone.
 
 ``td3_update_gemm_floor_ms``: the update's matrix-product FLOPs (:func:`update_flops`, from the
 layer shapes) divided by the measured rate of its largest product (``critic_gemm_gflops``): what
@@ -64,8 +68,10 @@ from rmpl.agent import make_actor, make_critic, make_exploration
 from rmpl.bench import Metric
 from rmpl.loss import TD3Updater, make_td3_loss
 from rmpl.memory import make_replay
+from rmpl.td3_fast import FastTD3Updater
 
 TARGET_UPDATE_MS = 4.0
+MIN_SPEEDUP = 1.3  # the fast path stays only while it is at least this much faster than TorchRL's
 
 
 def _filled_replay(n: int, obs_dim: int, act_dim: int, capacity: int, seed: int = 0):
@@ -91,12 +97,13 @@ def _filled_replay(n: int, obs_dim: int, act_dim: int, capacity: int, seed: int 
 def make_updater(
     obs_dim: int = 60, act_dim: int = 7, fast: bool = True, seed: int = 0, **kwargs
 ) -> TD3Updater:
-    """TD3 updater with the paper's sizes on a flat observation of ``obs_dim``."""
+    """TD3 updater with the paper's sizes on a flat observation of ``obs_dim``: the fast one
+    (:class:`rmpl.td3_fast.FastTD3Updater`) or, with ``fast=False``, TorchRL's."""
     torch.manual_seed(seed)
     obs_spec = Unbounded(shape=(obs_dim,))
     act_spec = Bounded(-1.0, 1.0, (act_dim,))
     loss = make_td3_loss(make_actor(obs_spec, act_spec), make_critic(obs_spec, act_spec), act_spec)
-    return TD3Updater(loss, fast=fast, **kwargs)
+    return (FastTD3Updater if fast else TD3Updater)(loss, **kwargs)
 
 
 def time_updates(updater: TD3Updater, replay, blocks: int, warmup: int = 10) -> tuple[float, float]:
@@ -240,10 +247,10 @@ def subnormal_fraction(updater: TD3Updater) -> float:
     return sub / max(n, 1)
 
 
-def update_flops(updater: TD3Updater, batch: int = 64) -> float:
+def update_flops(updater: FastTD3Updater, batch: int = 64) -> float:
     """Matrix-product FLOPs of one full fast-path update, averaged over ``policy_delay`` calls.
 
-    Counted from the layer shapes (``2 m n k`` per product), as :meth:`TD3Updater._update_fast`
+    Counted from the layer shapes (``2 m n k`` per product), as :meth:`FastTD3Updater._step`
     runs them: every call, the target actor and the K target critics forward, the K online
     critics forward, and their backward (weight products for every layer, input products for
     the hidden ones: the last layer's is a broadcast multiply); every ``policy_delay``-th call,
@@ -375,7 +382,7 @@ def time_with_and_without_flush(updater: TD3Updater, replay, blocks: int):
     return sub, time_updates(updater, replay, blocks, warmup=0)
 
 
-def updater_from_checkpoint(path) -> TD3Updater:
+def updater_from_checkpoint(path) -> FastTD3Updater:
     """A fast updater with the networks and optimiser state of a training checkpoint
     (``checkpoint.pt`` / ``best.pt`` of an ``rmpl.train`` run; the actor and critic must read
     the same observation). Raises ``ValueError`` with one line if the file is not one."""
@@ -418,10 +425,12 @@ def run(
         "td3_update_cpu_ms": Metric(fast_cpu, TARGET_UPDATE_MS, "ms", "max"),
         "td3_update_torchrl_ms": Metric(ref_wall, None, "ms", "max"),
         "td3_update_torchrl_cpu_ms": Metric(ref_cpu, None, "ms", "max"),
+        "td3_updates_per_s_torchrl": Metric(1000.0 / ref_wall, None, "1/s", "min"),
         "td3_update_bf16_ms": Metric(res["bf16"][0], TARGET_UPDATE_MS, "ms", "max"),
         "td3_update_bf16_cpu_ms": Metric(res["bf16"][1], TARGET_UPDATE_MS, "ms", "max"),
         "td3_updates_per_s": Metric(1000.0 / fast_wall, 1000.0 / TARGET_UPDATE_MS, "1/s", "min"),
-        "td3_speedup_vs_torchrl": Metric(ref_wall / fast_wall, None, "x", "min"),
+        "td3_speedup_vs_torchrl": Metric(ref_wall / fast_wall, MIN_SPEEDUP, "x", "min"),
+        "td3_speedup_vs_torchrl_cpu": Metric(ref_cpu / fast_cpu, MIN_SPEEDUP, "x", "min"),
     }
     # late in a run: after `age` updates Adam's moments of dead ReLU units are subnormal
     # (rmpl.loss, "Subnormal floats"); the same state timed without, then with, flush-to-zero

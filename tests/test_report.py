@@ -16,7 +16,8 @@ import pytest
 from rmpl import report
 
 ROOT = Path(__file__).resolve().parent.parent
-NAME = "rpl_single_state"
+NAME = "rpl_single"
+STATE = ("obs=state",)  # privileged state: a fast real run
 
 
 def _run(args, timeout):
@@ -126,6 +127,7 @@ def sweep(tmp_path_factory):
         "-m",
         "rmpl.train",
         f"experiment={NAME}",
+        *STATE,
         "seed=0..1",
         "debug=smoke",
         f"hydra.sweep.dir={d}",
@@ -250,7 +252,13 @@ def test_report_reads_the_canonical_heldout_copies_only(sweep, tmp_path):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = compose(
             "config",
-            overrides=[f"experiment={NAME}", "debug=smoke", "eval.trials=2", f"run={dst[0]}"],
+            overrides=[
+                f"experiment={NAME}",
+                *STATE,
+                "debug=smoke",
+                "eval.trials=2",
+                f"run={dst[0]}",
+            ],
         )
     res = run_eval(cfg, tmp_path / "e")
     tagged = dst[0] / f"eval_{NAME},{settings_tag(cfg)}.json"

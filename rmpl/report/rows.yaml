@@ -1,0 +1,145 @@
+# The rows of docs/results.md, in one place (python -m rmpl.report results; rmpl/report/results.py).
+# Per table: `experiment` names whose default perception the recommended rows get (from conf/),
+# `parts` the columns of a row's split (B: obstacle counts, read from each trial's num_obstacles;
+# C: shapes, one eval file per part). Per row: `train` and `eval`, the commands that make it (a
+# Hydra multirun trains every seed of a cell into sweeps/EXPERIMENT/OVERRIDES,seed=N; rmpl.eval
+# writes eval.json into outputs/eval/NAME/OVERRIDES and a copy eval_NAME,SETTINGS.json beside each
+# checkpoint it evaluated), and `files`, the globs of those files (per part where the parts are
+# files). A copy beside a checkpoint counts that checkpoint's trials only. `paper`: the paper's
+# numbers (%). Prior measurements (before the protocol): prior.yaml.
+tables:
+  - id: A
+    title: "A: one obstacle, RPL and VL (paper Sec. V-A)"
+    experiment: rpl_single
+    rows:
+      - {id: paper_rpl, label: "paper, RPL", paper: {success: 84, std: 6, seeds: 5}}
+      - {id: paper_vl, label: "paper, VL", paper: {success: 39, std: 27, seeds: 5}}
+      - id: recipe_paper_rpl
+        label: "`recipe=paper`, RPL"
+        train: python -m rmpl.train experiment=rpl_single,vl_single recipe=paper seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test
+        files: sweeps/rpl_single/recipe=paper,seed=*/eval_rpl_single,eval.scenes=test.json
+      - id: recipe_paper_vl
+        label: "`recipe=paper`, VL"
+        train: python -m rmpl.train experiment=rpl_single,vl_single recipe=paper seed=0..2
+        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test
+        files: sweeps/vl_single/recipe=paper,seed=*/eval_vl_single,eval.scenes=test.json
+      - id: recommended_rpl
+        label: "recommended, RPL"
+        train: python -m rmpl.train experiment=rpl_single,vl_single seed=0..4
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test
+        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.scenes=test.json
+      - id: recommended_vl
+        label: "recommended, VL"
+        train: python -m rmpl.train experiment=rpl_single,vl_single seed=0..4
+        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test
+        files: sweeps/vl_single/seed=*/eval_vl_single,eval.scenes=test.json
+      - id: state_rpl
+        label: "`obs=state`, RPL"
+        train: python -m rmpl.train experiment=rpl_single,vl_single obs=state seed=0..4
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test
+        files: sweeps/rpl_single/obs=state,seed=*/eval_rpl_single,eval.scenes=test.json
+      - id: state_vl
+        label: "`obs=state`, VL"
+        train: python -m rmpl.train experiment=rpl_single,vl_single obs=state seed=0..4
+        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test
+        files: sweeps/vl_single/obs=state,seed=*/eval_vl_single,eval.scenes=test.json
+      - id: floor_zero
+        label: "floor: zero residual (RMPflow alone)"
+        eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test
+        files: outputs/eval/rpl_single/eval.scenes=test,policy=zero/eval.json
+      - id: floor_leaf
+        label: "floor: collision leaf on the recommended perception"
+        eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_single/seed=0
+        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
+      - id: floor_oracle
+        label: "floor: oracle (leaf on the true obstacles)"
+        eval: python -m rmpl.eval experiment=rpl_single policy=oracle eval.scenes=test
+        files: outputs/eval/rpl_single/eval.scenes=test,policy=oracle/eval.json
+
+  - id: B
+    title: "B: trained on 3 obstacles, evaluated on 1, 2 and 3 (paper Sec. V-B)"
+    experiment: rpl_multi
+    parts: {by: num_obstacles, values: [1, 2, 3]}
+    rows:
+      - id: paper
+        label: paper
+        paper:
+          1: {success: 66, near_goal: 30, failure: 4, seeds: 5, trials: 50}
+          2: {success: 54, near_goal: 44, failure: 2, seeds: 5, trials: 50}
+          3: {success: 72, near_goal: 22, failure: 6, seeds: 5, trials: 50}
+      - id: recipe_paper
+        label: "`recipe=paper`"
+        train: python -m rmpl.train experiment=rpl_multi recipe=paper seed=0..2
+        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test
+        files: sweeps/rpl_multi/recipe=paper,seed=*/eval_generalize_counts,eval.scenes=test.json
+      - id: recommended
+        label: recommended
+        train: python -m rmpl.train experiment=rpl_multi seed=0..4
+        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test
+        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.scenes=test.json
+      - id: state
+        label: "`obs=state`"
+        train: python -m rmpl.train experiment=rpl_multi obs=state seed=0..4
+        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test
+        files: sweeps/rpl_multi/obs=state,seed=*/eval_generalize_counts,eval.scenes=test.json
+      - id: floor_zero
+        label: "floor: zero residual"
+        eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.scenes=test
+        files: outputs/eval/generalize_counts/eval.scenes=test,policy=zero/eval.json
+      - id: floor_leaf
+        label: "floor: collision leaf on the recommended perception"
+        eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_multi/seed=0
+        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
+      - id: floor_oracle
+        label: "floor: oracle"
+        eval: python -m rmpl.eval experiment=generalize_counts policy=oracle eval.scenes=test
+        files: outputs/eval/generalize_counts/eval.scenes=test,policy=oracle/eval.json
+
+  - id: C
+    title: "C: trained on cuboids and spheres, evaluated on them and on the unseen cylinder (paper Sec. V-C)"
+    experiment: rpl_seen_shapes
+    parts: {by: files, values: [seen shapes, cylinder]}
+    rows:
+      - id: paper
+        label: paper
+        paper: {cylinder: {success: 72, seeds: 5, trials: 50}}
+      - id: recipe_paper
+        label: "`recipe=paper`"
+        train: python -m rmpl.train experiment=rpl_seen_shapes recipe=paper seed=0..2
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test]
+        files:
+          seen shapes: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_rpl_seen_shapes,eval.scenes=test.json
+          cylinder: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_generalize_unseen,eval.scenes=test.json
+      - id: recommended
+        label: recommended
+        train: python -m rmpl.train experiment=rpl_seen_shapes seed=0..4
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test]
+        files:
+          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.scenes=test.json
+          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.scenes=test.json
+      - id: state
+        label: "`obs=state`"
+        train: python -m rmpl.train experiment=rpl_seen_shapes obs=state seed=0..4
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test]
+        files:
+          seen shapes: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_rpl_seen_shapes,eval.scenes=test.json
+          cylinder: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_generalize_unseen,eval.scenes=test.json
+      - id: floor_zero
+        label: "floor: zero residual"
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.scenes=test]
+        files:
+          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,policy=zero/eval.json
+          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,policy=zero/eval.json
+      - id: floor_leaf
+        label: "floor: collision leaf on the recommended perception"
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_seen_shapes/seed=0, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_seen_shapes/seed=0]
+        files:
+          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
+          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
+      - id: floor_oracle
+        label: "floor: oracle"
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=oracle eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen policy=oracle eval.scenes=test]
+        files:
+          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,policy=oracle/eval.json
+          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,policy=oracle/eval.json

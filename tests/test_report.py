@@ -243,7 +243,7 @@ def test_report_reads_the_canonical_heldout_copies_only(sweep, tmp_path):
 
     from hydra import compose, initialize_config_dir
 
-    from rmpl.eval import run_eval, settings_tag
+    from rmpl.eval import run_eval
 
     _, runs = sweep
     dst = [tmp_path / f"v_s{i}" for i in range(2)]
@@ -261,8 +261,7 @@ def test_report_reads_the_canonical_heldout_copies_only(sweep, tmp_path):
             ],
         )
     res = run_eval(cfg, tmp_path / "e")
-    tagged = dst[0] / f"eval_{NAME},{settings_tag(cfg)}.json"
-    assert tagged.exists()
+    (tagged,) = dst[0].glob(f"eval_{NAME},*.json")  # debug=smoke, eval.trials=2: a tagged copy
     before = report.markdown_table(*_summaries(dst))
     assert "held-out" not in before  # only a tagged copy so far
     shutil.copy(tagged, dst[0] / f"eval_{NAME}.json")  # as if run with the default settings

@@ -4,10 +4,12 @@ with hand-computed statistics, a row without files "not run", the figure, bad in
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from rmpl.report import results
 from rmpl.report.cli import main
@@ -50,63 +52,80 @@ def _eval_doc(experiment, runs: dict[str, dict], counts=(None,)):
 S, N, F = "success", "near_goal", "failure"
 # two recommended seeds and one recipe=paper seed of B, four scenes per count
 B_RUNS = {
-    "sweeps/rpl_multi/seed=0/checkpoint.pt": {1: [S, S, F, S], 2: [S, N, S, S], 3: [S, S, S, F]},
-    "sweeps/rpl_multi/seed=1/checkpoint.pt": {1: [S, S, S, S], 2: [F, N, S, S], 3: [S, F, S, F]},
-    "sweeps/rpl_multi/recipe=paper,seed=0/checkpoint.pt": {1: [F] * 4, 2: [F] * 4, 3: [N, F, F, F]},
-}
+    "recommended": {0: {1: [S, S, F, S], 2: [S, N, S, S], 3: [S, S, S, F]},
+                    1: {1: [S, S, S, S], 2: [F, N, S, S], 3: [S, F, S, F]}},
+    "recipe_paper": {0: {1: [F] * 4, 2: [F] * 4, 3: [N, F, F, F]}},
+}  # fmt: skip
+
+
+def _files(table: str, row: str) -> str:
+    spec = yaml.safe_load(results.ROWS.read_text())
+    t = next(t for t in spec["tables"] if t["id"] == table)
+    return next(r for r in t["rows"] if r["id"] == row)["files"]
 
 
 @pytest.fixture
 def tree(tmp_path):
-    """sweeps/ and outputs/ as the protocol's commands leave them for B, and A's zero floor."""
-    doc = _eval_doc("generalize_counts", B_RUNS, counts=(1, 2, 3))
-    for ckpt in B_RUNS:  # the same pooled file beside every checkpoint it evaluated
-        d = tmp_path / Path(ckpt).parent
-        d.mkdir(parents=True)
-        (d / "eval_generalize_counts,eval.scenes=test.json").write_text(json.dumps(doc))
-        (d / "eval_generalize_counts.json").write_text("{}")  # a validation copy: not a row's
-    zero = _eval_doc("rpl_single", {None: {None: [S, F, F, F, F]}})
-    out = tmp_path / "outputs/eval/rpl_single/eval.scenes=test,policy=zero"
-    out.mkdir(parents=True)
-    (out / "eval.json").write_text(json.dumps(zero))
+    """sweeps/ and outputs/ as the protocol's commands leave them (where rows.yaml looks) for B's
+    recommended and recipe=paper rows, and A's zero floor."""
+    runs = {}  # checkpoint -> outcomes, and the copy each checkpoint gets
+    for row, seeds in B_RUNS.items():
+        for seed, outcomes in seeds.items():
+            copy = tmp_path / _files("B", row).replace("seed=*", f"seed={seed}")
+            runs[str((copy.parent / "checkpoint.pt").relative_to(tmp_path))] = (outcomes, copy)
+    doc = _eval_doc("generalize_counts", {k: v[0] for k, v in runs.items()}, counts=(1, 2, 3))
+    for _, copy in runs.values():  # the same pooled file beside every checkpoint it evaluated
+        copy.parent.mkdir(parents=True)
+        copy.write_text(json.dumps(doc))
+        (copy.parent / "eval_generalize_counts.json").write_text("{}")  # validation: no row's
+    zero = tmp_path / _files("A", "floor_zero")
+    zero.parent.mkdir(parents=True)
+    zero.write_text(json.dumps(_eval_doc("rpl_single", {None: {None: [S, F, F, F, F]}})))
     return tmp_path
 
 
-def _row(text: str, start: str) -> list[str]:
-    line = next(x for x in text.splitlines() if x.startswith(start))
-    return [c.strip() for c in line.strip("|").split("|")]
+def _row(text: str, label: str, part=None) -> list[str]:
+    """The cells of the line of row ``label`` (its command number left out) and ``part``."""
+    for x in text.splitlines():
+        cells = [c.strip() for c in x.strip("|").split("|")]
+        if re.fullmatch(re.escape(label) + r" \(\d+\)", cells[0]) and (
+            part is None or cells[1] == str(part)
+        ):
+            return cells
+    raise AssertionError(f"no line of {label!r} {part}")
 
 
 def test_a_row_is_filled_from_its_files_with_hand_computed_statistics(tree):
     text = results.render(tree)
     # recommended B, 1 obstacle: seed 0 [S S F S], seed 1 [S S S S] on the same 4 scenes
-    cells = _row(text, "| recommended (2) | 1 |")
-    p = 7 / 8
-    assert cells[2:7] == ["87.5%", "0.0%", "12.5%", "87.5%", "87.5 ± 17.7%"]  # per seed 75, 100
-    assert math.isclose(np.std([0.75, 1.0], ddof=1), 0.1768, abs_tol=1e-4)
-    den = 1 + Z * Z / 8
-    mid, half = p + Z * Z / 16, Z * math.sqrt(p * (1 - p) / 8 + Z * Z / 256)
-    assert cells[7] == f"87.5% [{100 * (mid - half) / den:.1f}, {100 * (mid + half) / den:.1f}]"
-    m = np.array([1, 1, 0.5, 1])  # scene means over the two seeds
-    assert cells[8] == f"{100 * math.sqrt(((m - p) ** 2).sum() / (4 * 3)):.1f}"
-    assert cells[9:] == ["2", "8"]
+    cells = _row(text, "recommended", 1)
+    p, n = 7 / 8, 8
+    den = 1 + Z * Z / n
+    mid, half = p + Z * Z / (2 * n), Z * math.sqrt(p * (1 - p) / n + Z * Z / (4 * n * n))
+    lo, hi = 100 * (mid - half) / den, 100 * (mid + half) / den
+    m = np.array([1, 1, 0.5, 1])  # the scene means over the two seeds
+    se = 100 * math.sqrt(((m - p) ** 2).sum() / (4 * 3))
+    sd = 100 * math.sqrt(((0.75 - p) ** 2 + (1.0 - p) ** 2) / 1)  # per seed 75% and 100%
+    assert cells[2] == f"87.5 [{lo:.1f}, {hi:.1f}] ±{se:.1f}; 87.5 ± {sd:.1f}"
+    assert cells[3].startswith("0.0 [0.0, ") and cells[3].endswith("±0.0; 0.0 ± 0.0")
+    assert cells[4].startswith("12.5 [") and cells[4].endswith(f"±{se:.1f}; 12.5 ± {sd:.1f}")
+    assert cells[5] == cells[2]  # no near-goal stop on 1 obstacle
+    assert cells[6:] == ["2", "8"]
     # 2 obstacles: near-goal stops count in success + near goal
-    assert _row(text, "| recommended (2) | 2 |")[2:6] == ["62.5%", "25.0%", "12.5%", "87.5%"]
+    rates = [c.split(" ")[0] for c in _row(text, "recommended", 2)[2:6]]
+    assert rates == ["62.5", "25.0", "12.5", "87.5"]
     # recipe=paper: only its own checkpoint's trials, though the file pools all three
-    cells = _row(text, "| `recipe=paper` (1) | 3 |")
-    assert cells[2:5] == ["0.0%", "25.0%", "75.0%"] and cells[9:] == ["1", "4"]
-    assert "| `obs=state` (3) | 1, 2, 3 | not run |" in text  # no file: not run
-    assert _row(text, "| floor: zero residual (RMPflow alone) (7) |")[1:4] == [
-        "20.0%",
-        "0.0%",
-        "80.0%",
-    ]
-    assert "| recommended, RPL (3) | not run |" in text
+    cells = _row(text, "`recipe=paper`", 3)
+    assert [c.split(" ")[0] for c in cells[2:5]] == ["0.0", "25.0", "75.0"]
+    assert "; " not in cells[2] and cells[6:] == ["1", "4"]  # one seed: no std
+    assert _row(text, "`obs=state`", "1, 2, 3")[2] == "not run"  # no file: not run
+    zero = _row(text, "floor: zero residual (RMPflow alone)")
+    assert [c.split(" ")[0] for c in zero[1:4]] == ["20.0", "0.0", "80.0"]
+    assert _row(text, "recommended, RPL")[1] == "not run"
     # each row's commands, and the prior numbers marked as such
-    assert (
-        "2. `python -m rmpl.train experiment=rpl_multi seed=0..4`, then `python -m rmpl.eval experiment=generalize_counts eval.scenes=test`"
-        in text
-    )
+    ref = _row(text, "recommended", 1)[0].rsplit("(", 1)[1].rstrip(")")
+    train = "`python -m rmpl.train experiment=rpl_multi seed=0..4`"
+    assert f"{ref}. {train}, then `python -m rmpl.eval experiment=generalize_counts eval" in text
     assert (
         "↳ prior (commit 8aa7a3b, not under the protocol): `rpl_multi_readout_truth_clearance"
         in text
@@ -131,7 +150,7 @@ def test_the_cli_writes_the_page_and_the_outcome_bars(tree, capsys):
 
 
 def test_a_broken_eval_file_is_one_line_and_exit_2(tree, capsys):
-    bad = tree / "sweeps/rpl_multi/seed=0/eval_generalize_counts,eval.scenes=test.json"
+    bad = tree / _files("B", "recommended").replace("seed=*", "seed=0")
     bad.write_text("{not json")
     with pytest.raises(SystemExit) as e:
         main(["results", "--out", str(tree / "r.md"), "--root", str(tree)])
@@ -144,3 +163,12 @@ def test_the_committed_page_holds_every_table_and_fits():
     for t in ("## A:", "## B:", "## C:"):
         assert t in text
     assert len(text.splitlines()) <= 250
+
+
+def test_a_row_can_say_why_it_was_not_run(tmp_path):
+    row = {"id": "r", "label": "r", "eval": "python -m rmpl.eval experiment=rpl_single",
+           "files": "sweeps/none/*.json", "not_run": "the paper's method did not learn A"}  # fmt: skip
+    rows = tmp_path / "rows.yaml"
+    rows.write_text(yaml.safe_dump({"tables": [{"id": "X", "title": "X", "rows": [row]}]}))
+    text = results.render(tmp_path, rows=rows)
+    assert "| r (1) | not run: the paper's method did not learn A |" in text

@@ -5,9 +5,9 @@ their evaluation files are rows.yaml's; the prior measurements prior.yaml's. Per
 obstacle count of B, the seen shapes or the cylinder of C) the trials of every file the globs
 match are pooled: a copy ``eval_NAME...json`` beside a checkpoint gives that checkpoint's trials
 (its ``per_checkpoint`` entry, by the run directory), an ``eval.json`` all of its trials; one trial
-per (run, scene, obstacle count). Success, near goal and failure are the shares of the pooled
-trials; the per-seed success is the mean +- sample std over runs; the pooled success has its
-Wilson 95% interval and its scene-clustered standard error (:mod:`rmpl.report.stats`). A row
+per (run, scene, obstacle count). For success, near goal, failure and success + near goal: the
+rate over the pooled trials with its Wilson 95% interval and its scene-clustered standard error
+(:mod:`rmpl.report.stats`), and the mean +- sample std of the per-run rates. A row
 without any file says "not run". Tables with parts get outcome bars (:mod:`rmpl.report.bars`)
 of their measured rows, as img/results_TABLE.png beside the page.
 """
@@ -29,20 +29,27 @@ HERE = Path(__file__).resolve().parent
 ROWS, PRIOR = HERE / "rows.yaml", HERE / "prior.yaml"
 COMMAND = "python -m rmpl.report results --out docs/results.md"
 PART_HEAD = {"num_obstacles": "obstacles", "files": "shapes"}
-HEAD = ("success", "near goal", "failure", "success + near goal", "success per seed",
-        "pooled success [Wilson 95%]", "scene SE", "seeds", "trials")  # fmt: skip
+OUTCOMES = {"success": ("success",), "near goal": ("near_goal",), "failure": ("failure",),
+            "success + near goal": ("success", "near_goal")}  # fmt: skip
+HEAD = (*OUTCOMES, "seeds", "trials")
+
+
+@dataclass
+class Stat:
+    """One outcome's rate (a fraction) with what is known of it."""
+
+    rate: float
+    ci95: tuple[float, float] | None = None  # Wilson
+    se: float | None = None  # scene-clustered
+    seed_mean: float | None = None
+    seed_std: float | None = None  # sample std over seeds; None: one seed or not known
 
 
 @dataclass
 class Cell:
-    """One row's numbers on one part (rates as fractions; None: not known)."""
+    """One row's numbers on one part: a :class:`Stat` per known outcome of :data:`OUTCOMES`."""
 
-    success: float | None = None
-    near_goal: float | None = None
-    failure: float | None = None
-    per_seed: tuple[float, float | None] | None = None  # mean, sample std
-    pooled: stats.Pooled | None = None
-    ci95: tuple[float, float] | None = None
+    stats: dict[str, Stat]
     seeds: int | None = None
     trials: int | None = None
     shares: dict | None = None  # outcome bars: bars.shares + failure_std
@@ -86,60 +93,69 @@ def measure(trials: list[dict]) -> Cell | None:
     """The statistics of pooled trials (module docstring); None for no trial."""
     if not trials:
         return None
-    n = len(trials)
-    rate = {
-        k: sum(t["outcome"] == k for t in trials) / n for k in ("success", "near_goal", "failure")
-    }
     runs: dict[str, list[dict]] = {}
     for t in trials:
         runs.setdefault(t["_run"], []).append(t)
-    per_run = [sum(t["outcome"] == "success" for t in r) / len(r) for r in runs.values()]
-    hits = [float(t["outcome"] == "success") for t in trials]
-    pool = stats.pooled(hits, [(t.get("scene_seed"), t.get("num_obstacles")) for t in trials])
+    scenes = [(t.get("scene_seed"), t.get("num_obstacles")) for t in trials]
+    out = {}
+    for name, kinds in OUTCOMES.items():
+        pool = stats.pooled([float(t["outcome"] in kinds) for t in trials], scenes)
+        m, s = stats.mean_std(
+            [sum(t["outcome"] in kinds for t in r) / len(r) for r in runs.values()]
+        )
+        out[name] = Stat(pool.rate, pool.ci95, pool.se_scenes, m, s)
     sh = bars.shares(trials)
     fails = [sum(t["outcome"] == "failure" for t in r) / len(r) for r in runs.values()]
     sh["failure_std"] = stats.mean_std(fails)[1]
-    return Cell(rate["success"], rate["near_goal"], rate["failure"], stats.mean_std(per_run),
-                pool, pool.ci95, len(runs), n, sh)  # fmt: skip
+    return Cell(out, len(runs), len(trials), sh)
 
 
 def from_numbers(d: dict) -> Cell:
-    """A cell of the paper's or a prior measurement's numbers (%: success or per_seed, std,
-    near_goal, failure, seeds, trials)."""
-    pct = lambda k: None if d.get(k) is None else float(d[k]) / 100  # noqa: E731
-    per_seed = None
+    """A cell of the paper's or a prior measurement's numbers (%: ``success`` or ``per_seed``,
+    ``std`` of success over seeds, ``near_goal``, ``failure``; ``seeds``, ``trials``)."""
+    rate = {
+        k: float(d[k]) / 100 for k in ("success", "near_goal", "failure") if d.get(k) is not None
+    }
+    seed_std, seeds = None, d.get("seeds")
     if d.get("per_seed"):
-        m, s = stats.mean_std([float(v) / 100 for v in d["per_seed"]])
-        per_seed, success, seeds = (m, s), m, len(d["per_seed"])
-    else:
-        success, seeds = pct("success"), d.get("seeds")
-        if d.get("std") is not None:
-            per_seed = (success, pct("std"))
-    trials = d.get("trials")
-    ci = stats.wilson(success * trials, trials) if success is not None and trials else None
-    return Cell(success, pct("near_goal"), pct("failure"), per_seed, None, ci, seeds, trials)
+        rate["success"], seed_std = stats.mean_std([float(v) / 100 for v in d["per_seed"]])
+        seeds = len(d["per_seed"])
+    elif d.get("std") is not None:
+        seed_std = float(d["std"]) / 100
+    if "success" in rate and "near_goal" in rate:
+        rate["success + near goal"] = rate["success"] + rate["near_goal"]
+    trials, out = d.get("trials"), {}
+    for name, key in zip(OUTCOMES, ("success", "near_goal", "failure", "success + near goal")):
+        if key in rate:
+            ci = stats.wilson(rate[key] * trials, trials) if trials else None
+            sd = seed_std if key == "success" else None
+            out[name] = Stat(rate[key], ci, None, rate[key] if sd is not None else None, sd)
+    return Cell(out, seeds, trials)
 
 
-def _pct(x: float | None) -> str:
-    return "–" if x is None else f"{100 * x:.1f}%"
+def _stat(s: Stat | None) -> str:
+    """``pooled [Wilson] ±SE; mean ± std`` in %, the parts that are known."""
+    if s is None:
+        return "–"
+    if s.ci95 is None and s.se is None and s.seed_std is not None:  # the paper's: mean ± std
+        return f"{100 * s.seed_mean:.1f} ± {100 * s.seed_std:.1f}"
+    text = f"{100 * s.rate:.1f}"
+    if s.ci95 is not None:
+        text += f" [{100 * s.ci95[0]:.1f}, {100 * s.ci95[1]:.1f}]"
+    if s.se is not None:
+        text += f" ±{100 * s.se:.1f}"
+    if s.seed_std is not None:
+        text += f"; {100 * s.seed_mean:.1f} ± {100 * s.seed_std:.1f}"
+    return text
 
 
-def cells(c: Cell | None) -> list[str]:
+def cells(c: Cell | None, not_run: str = "not run") -> list[str]:
     if c is None:
-        return ["not run"] + [""] * (len(HEAD) - 1)
-    both = None if c.success is None or c.near_goal is None else c.success + c.near_goal
-    seed = "–"
-    if c.per_seed is not None:
-        m, s = c.per_seed
-        seed = f"{100 * m:.1f}%" if s is None else f"{100 * m:.1f} ± {100 * s:.1f}%"
-    pooled = "–"
-    if c.success is not None and c.ci95 is not None:
-        pooled = f"{_pct(c.success)} [{100 * c.ci95[0]:.1f}, {100 * c.ci95[1]:.1f}]"
-    se = (
-        "–" if c.pooled is None or c.pooled.se_scenes is None else f"{100 * c.pooled.se_scenes:.1f}"
-    )
-    return [_pct(c.success), _pct(c.near_goal), _pct(c.failure), _pct(both), seed, pooled, se,
-            "–" if c.seeds is None else str(c.seeds), "–" if c.trials is None else str(c.trials)]  # fmt: skip
+        return [not_run] + [""] * (len(HEAD) - 1)
+    return [_stat(c.stats.get(k)) for k in OUTCOMES] + [
+        "–" if c.seeds is None else str(c.seeds),
+        "–" if c.trials is None else str(c.trials),
+    ]
 
 
 def _parts(table: dict) -> tuple[str | None, list]:
@@ -164,9 +180,9 @@ def _title(by: str | None, part) -> str:
     return f"{part} obstacle" + "s" * (part != 1) if by == "num_obstacles" else str(part)
 
 
-def _line(label: str, part, c: Cell | None, with_part: bool) -> str:
+def _line(label: str, part, c: Cell | None, with_part: bool, not_run: str = "not run") -> str:
     lead = [label] + ([str(part)] if with_part else [])
-    return "| " + " | ".join(lead + cells(c)) + " |"
+    return "| " + " | ".join(lead + cells(c, not_run)) + " |"
 
 
 def _prior_label(p: dict, default_perception: str | None, commit: str) -> str:
@@ -203,7 +219,8 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
             name = row["label"].replace("`", "")
             measured[name] = {_title(by, p): c.shares for p, c in got.items() if c is not None}
         else:
-            out.append(_line(label, ", ".join(map(str, parts)), None, with_part))
+            why = f"not run: {row['not_run']}" if row.get("not_run") else "not run"
+            out.append(_line(label, ", ".join(map(str, parts)), None, with_part, why))
         for p in prior["rows"]:
             if p.get("table") == table["id"] and p.get("row") == row["id"]:
                 lab = _prior_label(p, perception, prior["commit"])
@@ -242,10 +259,10 @@ def render(root: Path = Path("."), rows: Path = ROWS, prior: Path = PRIOR, conf:
         f"Generated by `{COMMAND}` from the evaluation files",
         "that rmpl/report/rows.yaml names; do not edit. The runs and evaluations follow",
         f"docs/protocol.md. Recommended = the defaults: `recipe={recipe}`, {what}.",
-        "Success, near goal and failure are the paper's outcomes",
-        "(docs/env.md) over every trial of the row; success + near goal compares with the paper's",
-        "bars; the per-seed success is the mean ± sample std over seeds; the pooled success has its",
-        "Wilson 95% interval and its scene-clustered standard error in points (rmpl/report/stats.py).",
+        "Success, near goal and failure are the paper's outcomes (docs/env.md); success + near goal",
+        "compares with the paper's bars. Each cell, in %: the rate pooled over every trial of the",
+        "row [its Wilson 95% interval] ±its scene-clustered standard error; the per-seed mean ±",
+        "sample std (rmpl/report/stats.py). Parts not known are left out; – : not known.",
         "Rows marked prior come from rmpl/report/prior.yaml: numbers of commit 8aa7a3b, measured",
         "before the protocol on other scenes; that commit's docs/results.md is the research log.",
     ]

@@ -6,7 +6,8 @@
 # writes eval.json into outputs/eval/NAME/OVERRIDES and a copy eval_NAME,SETTINGS.json beside each
 # checkpoint it evaluated), and `files`, the globs of those files (per part where the parts are
 # files). A copy beside a checkpoint counts that checkpoint's trials only. `paper`: the paper's
-# numbers (%). Prior measurements (before the protocol): prior.yaml.
+# numbers (%); `not_run`: why a row without files was not run (docs/protocol.md). Prior
+# measurements (before the protocol): prior.yaml.
 tables:
   - id: A
     title: "A: one obstacle, RPL and VL (paper Sec. V-A)"
@@ -17,45 +18,40 @@ tables:
       - id: recipe_paper_rpl
         label: "`recipe=paper`, RPL"
         train: python -m rmpl.train experiment=rpl_single,vl_single recipe=paper seed=0..2
-        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test
-        files: sweeps/rpl_single/recipe=paper,seed=*/eval_rpl_single,eval.scenes=test.json
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
+        files: sweeps/rpl_single/recipe=paper,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: recipe_paper_vl
         label: "`recipe=paper`, VL"
         train: python -m rmpl.train experiment=rpl_single,vl_single recipe=paper seed=0..2
-        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test
-        files: sweeps/vl_single/recipe=paper,seed=*/eval_vl_single,eval.scenes=test.json
+        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test eval.trials=100
+        files: sweeps/vl_single/recipe=paper,seed=*/eval_vl_single,eval.scenes=test,eval.trials=100.json
       - id: recommended_rpl
         label: "recommended, RPL"
         train: python -m rmpl.train experiment=rpl_single,vl_single seed=0..4
-        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test
-        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.scenes=test.json
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
+        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: recommended_vl
         label: "recommended, VL"
         train: python -m rmpl.train experiment=rpl_single,vl_single seed=0..4
-        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test
-        files: sweeps/vl_single/seed=*/eval_vl_single,eval.scenes=test.json
+        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test eval.trials=100
+        files: sweeps/vl_single/seed=*/eval_vl_single,eval.scenes=test,eval.trials=100.json
       - id: state_rpl
         label: "`obs=state`, RPL"
-        train: python -m rmpl.train experiment=rpl_single,vl_single obs=state seed=0..4
-        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test
-        files: sweeps/rpl_single/obs=state,seed=*/eval_rpl_single,eval.scenes=test.json
-      - id: state_vl
-        label: "`obs=state`, VL"
-        train: python -m rmpl.train experiment=rpl_single,vl_single obs=state seed=0..4
-        eval: python -m rmpl.eval experiment=vl_single eval.scenes=test
-        files: sweeps/vl_single/obs=state,seed=*/eval_vl_single,eval.scenes=test.json
+        train: python -m rmpl.train experiment=rpl_single obs=state seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
+        files: sweeps/rpl_single/obs=state,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual (RMPflow alone)"
-        eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test
-        files: outputs/eval/rpl_single/eval.scenes=test,policy=zero/eval.json
+        eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test eval.trials=100
+        files: outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json
       - id: floor_leaf
         label: "floor: collision leaf on the recommended perception"
-        eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_single/seed=0
-        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
+        eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_single/seed=0
+        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
       - id: floor_oracle
         label: "floor: oracle (leaf on the true obstacles)"
-        eval: python -m rmpl.eval experiment=rpl_single policy=oracle eval.scenes=test
-        files: outputs/eval/rpl_single/eval.scenes=test,policy=oracle/eval.json
+        eval: python -m rmpl.eval experiment=rpl_single policy=oracle eval.scenes=test eval.trials=100
+        files: outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
 
   - id: B
     title: "B: trained on 3 obstacles, evaluated on 1, 2 and 3 (paper Sec. V-B)"
@@ -71,30 +67,30 @@ tables:
       - id: recipe_paper
         label: "`recipe=paper`"
         train: python -m rmpl.train experiment=rpl_multi recipe=paper seed=0..2
-        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test
-        files: sweeps/rpl_multi/recipe=paper,seed=*/eval_generalize_counts,eval.scenes=test.json
+        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
+        files: sweeps/rpl_multi/recipe=paper,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: recommended
         label: recommended
         train: python -m rmpl.train experiment=rpl_multi seed=0..4
-        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test
-        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.scenes=test.json
+        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
+        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: state
         label: "`obs=state`"
-        train: python -m rmpl.train experiment=rpl_multi obs=state seed=0..4
-        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test
-        files: sweeps/rpl_multi/obs=state,seed=*/eval_generalize_counts,eval.scenes=test.json
+        train: python -m rmpl.train experiment=rpl_multi obs=state seed=0..2
+        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
+        files: sweeps/rpl_multi/obs=state,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual"
-        eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.scenes=test
-        files: outputs/eval/generalize_counts/eval.scenes=test,policy=zero/eval.json
+        eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.scenes=test eval.trials=100
+        files: outputs/eval/generalize_counts/eval.scenes=test,eval.trials=100,policy=zero/eval.json
       - id: floor_leaf
         label: "floor: collision leaf on the recommended perception"
-        eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_multi/seed=0
-        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
+        eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_multi/seed=0
+        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
       - id: floor_oracle
         label: "floor: oracle"
-        eval: python -m rmpl.eval experiment=generalize_counts policy=oracle eval.scenes=test
-        files: outputs/eval/generalize_counts/eval.scenes=test,policy=oracle/eval.json
+        eval: python -m rmpl.eval experiment=generalize_counts policy=oracle eval.scenes=test eval.trials=100
+        files: outputs/eval/generalize_counts/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
 
   - id: C
     title: "C: trained on cuboids and spheres, evaluated on them and on the unseen cylinder (paper Sec. V-C)"
@@ -107,39 +103,39 @@ tables:
       - id: recipe_paper
         label: "`recipe=paper`"
         train: python -m rmpl.train experiment=rpl_seen_shapes recipe=paper seed=0..2
-        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test]
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test eval.trials=100]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_rpl_seen_shapes,eval.scenes=test.json
-          cylinder: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_generalize_unseen,eval.scenes=test.json
+          seen shapes: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
+          cylinder: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
       - id: recommended
         label: recommended
         train: python -m rmpl.train experiment=rpl_seen_shapes seed=0..4
-        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test]
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test eval.trials=100]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.scenes=test.json
-          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.scenes=test.json
+          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
+          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
       - id: state
         label: "`obs=state`"
-        train: python -m rmpl.train experiment=rpl_seen_shapes obs=state seed=0..4
-        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test]
+        train: python -m rmpl.train experiment=rpl_seen_shapes obs=state seed=0..2
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test eval.trials=100]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_rpl_seen_shapes,eval.scenes=test.json
-          cylinder: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_generalize_unseen,eval.scenes=test.json
+          seen shapes: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
+          cylinder: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual"
-        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.scenes=test]
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.scenes=test eval.trials=100]
         files:
-          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,policy=zero/eval.json
-          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,policy=zero/eval.json
+          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,eval.trials=100,policy=zero/eval.json
+          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,eval.trials=100,policy=zero/eval.json
       - id: floor_leaf
         label: "floor: collision leaf on the recommended perception"
-        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_seen_shapes/seed=0, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.collision_leaf=perceived eval.scenes=test run=sweeps/rpl_seen_shapes/seed=0]
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_seen_shapes/seed=0, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_seen_shapes/seed=0]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
-          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.collision_leaf=perceived,eval.scenes=test,policy=zero.json
+          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
+          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
       - id: floor_oracle
         label: "floor: oracle"
-        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=oracle eval.scenes=test, python -m rmpl.eval experiment=generalize_unseen policy=oracle eval.scenes=test]
+        eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=oracle eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen policy=oracle eval.scenes=test eval.trials=100]
         files:
-          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,policy=oracle/eval.json
-          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,policy=oracle/eval.json
+          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
+          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,eval.trials=100,policy=oracle/eval.json

@@ -2,20 +2,20 @@
 # Experiments are `# @package _global_` deltas in experiment/ (the paper's A, B, C); pick one with
 # experiment=NAME, and a recipe / perception with recipe=NAME perception=NAME.
 defaults:
-  - env: reach_avoid
-  - obs: vision
-  - rmp: rpl
-  - algo: td3
-  - trainer: default
-  - collector: default
-  - logger: csv
-  - vision: vae
-  - eval: default
-  - perception: set_cnn    # what the actor reads of the image (conf/perception/)
-  - recipe: teacher        # how it learns (conf/recipe/: teacher, the recommended; paper)
+  - env: reach_avoid      # the scene, control and reward (docs/env.md)
+  - obs: vision           # vision: the actor reads the image | state: privileged state
+  - rmp: rpl              # the RMP tree (docs/rmpflow.md)
+  - algo: td3             # TD3 with prioritized replay
+  - trainer: default      # budgets, evaluations, checkpoints, the teacher's phases
+  - collector: default    # envs per run
+  - logger: csv           # csv | tensorboard
+  - vision: vae           # the beta-VAE and its pretraining collection
+  - eval: default         # rmpl.eval's scenes, trials and diagnostics
+  - perception: set_cnn   # what the actor reads of the image (conf/perception/)
+  - recipe: teacher       # how it learns (conf/recipe/: teacher, the recommended; paper)
   - _self_
-  - experiment: null
-  - debug: none
+  - experiment: null      # the paper's experiments (conf/experiment/)
+  - debug: none           # smoke: tiny budgets, the same code path
   # sweeps run through joblib, one job per core (hydra.launcher.n_jobs=N to change); or
   # hydra/launcher=submitit_local | submitit_slurm (conf/hydra/launcher/, docs/scaling.md)
   - override hydra/launcher: joblib
@@ -40,7 +40,7 @@ hydra:
       override_dirname:
         kv_sep: "="
         item_sep: ","
-        exclude_keys: [experiment, checkpoint, run, record, hydra.launcher.n_jobs, trainer.progress, trainer.extend_from]
+        exclude_keys: [experiment, checkpoint, run, record, hydra.launcher.n_jobs, trainer.progress, trainer.extend_from, threads, vision.num_threads]
   run:
     dir: outputs/${hydra:job.name}/${name}/${rmpl_job_dir:${oc.select:hydra.job.override_dirname,default},${run},${checkpoint},${oc.select:trainer.extend_from,null}}
   sweep:

@@ -21,7 +21,7 @@ defaults:
   - override hydra/launcher: joblib
 
 name: default          # experiment name; every experiment file sets it
-seed: 0
+seed: 0                # the run's RNG streams and its training scenes (evaluation scenes are fixed: eval.scenes)
 device: cpu            # cpu | cuda | cuda:N
 threads: 1             # torch threads per job (sweeps run one job per core)
 checkpoint: null       # eval: a checkpoint file to evaluate

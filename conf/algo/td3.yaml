@@ -26,5 +26,6 @@ bc_weight: 0.0             # behaviour-cloning term towards demonstration action
 actor_l2: 0.0              # mean(a^2) penalty in the actor loss
 normalize_q: false         # actor loss -Q / mean|Q|
 q_weight_ramp: 0           # env steps over which the actor's -Q term ramps in from 0 (0: off)
+update_path: fast          # fast: rmpl.td3_fast (hand-written, tested equal to TorchRL's) | torchrl: TorchRL's TD3Loss
 matmul_precision: ieee     # ieee (fp32) | bf16: bfloat16 inputs to the update's matrix products
                            # (fp32 accumulation; opt-in, rmpl/loss.py; ~20% faster updates on CPU)

@@ -1,22 +1,23 @@
 """``python -m rmpl.train experiment=NAME [seed=0..4] [key=value ...]``: residual TD3 + PER.
 
 The composition root of training: it reads the Hydra config, calls the builders with explicit
-arguments and runs a visible loop (one env step, ``algo.utd`` updates every ``algo.update_every``
-env steps, repeat)::
+arguments and runs one visible loop, :func:`run_rl`, over a batch of ``N = collector.num_envs``
+envs (N = 1: the trainer's own env as a batch of one; :mod:`rmpl.parallel`)::
 
-    td = policy_explore(td)                  "action" = residual a in [-1, 1]^7 (+ noise)
-    td = env.step(td)                        RMPflow -> qdd -> computed torque -> MuJoCo
-    replay.extend(n_step(select(td)))        observation, action, reward, next, done flags
-    updater.train_step(replay)               critic, delayed actor, targets, |delta| priorities
+    td = policy_explore(td)                  "action" = residual a in [-1, 1]^(N x 7) (+ noise)
+    td = envs.step(td)                       RMPflow -> qdd -> computed torque -> MuJoCo, N envs
+    replay.extend(n_step[i](select(td[i])))  one n-step accumulator per env, one replay
+    updater.train_step(replay)               update_rounds(step, N, every) * algo.utd updates
+    episode ends: records, logs, evaluation, checkpoint (_Books); then those envs reset
 
-An explicit loop rather than a TorchRL collector: it makes checkpoints land on episode
-boundaries, so a resumed run continues exactly as an uninterrupted one (RNG states, replay with
-priorities, optimisers, exploration schedule and counters are all in the checkpoint).
-
-``collector.num_envs = N > 1``: the TD3 phase runs on N envs in lock-step (a TorchRL
-``ParallelEnv`` or ``SerialEnv``, :mod:`rmpl.parallel`), the same updates per env step as with
-one env, run after each batched step; demonstrations, DAgger and evaluations stay on one env. Resume then restarts the
-in-flight episodes (it is not exact as with N = 1).
+The update-to-data ratio is the same for every N (``algo.utd`` updates every
+``algo.update_every`` env steps, counted over all envs). An explicit loop rather than a TorchRL
+collector: it makes checkpoints land on episode boundaries, and with N = 1 the env resets only
+after them, so a resumed run continues exactly as an uninterrupted one (RNG states, replay with
+priorities, optimisers, exploration schedule and counters are all in the checkpoint); the last
+episode runs to its end past ``trainer.total_steps``. With N > 1 (a TorchRL ``ParallelEnv`` or
+``SerialEnv``) the run stops at the budget and a resume restarts the episodes in flight (it is
+not exact). Demonstrations, DAgger and evaluations stay on the trainer's own env.
 
 Run directory (``outputs/train/<name>/<overrides>`` or ``sweeps/<name>/<overrides>``)::
 
@@ -290,6 +291,35 @@ def set_rng_state(env, s: dict) -> None:
 
 
 # --------------------------------------------------------------------------- the run
+class ReplayWriter:
+    """n-step transitions of N envs into the run's one replay (one :class:`NStep` per env).
+
+    Each env's transitions have the same keys, shapes and dtypes. The replay is written in blocks
+    (a PER extend costs ~1-3 ms whatever its size): once 16 are pending, and on ``force`` (every
+    episode end, so checkpoints, written there, hold every transition; the end of the budget).
+    """
+
+    def __init__(self, tr: Trainer, n: int):
+        a = tr.cfg.algo
+        self.tr = tr
+        self.nsteps = [NStep(a.n_step, a.gamma) for _ in range(n)]
+        self.pending: list[TensorDictBase] = []
+
+    def push(self, i: int, td: TensorDictBase, demo_action: torch.Tensor | None) -> None:
+        """Env ``i``'s transition ``td`` (unbatched); ``demo_action``: its teacher label."""
+        tr = self.tr
+        t = td.select(*tr.replay_keys).clone()  # a batched env may reuse its buffers
+        if tr.bc:
+            t["is_demo"] = torch.tensor([demo_action is not None])
+            t["demo_action"] = (td["action"] if demo_action is None else demo_action).clone()
+        self.pending += [r.select(*tr.keys) for r in self.nsteps[i].push(t)]
+
+    def flush(self, force: bool) -> None:
+        if self.pending and (force or len(self.pending) >= 16):
+            self.tr.replay.extend(torch.stack(self.pending).to(self.tr.cfg.device))
+            self.pending = []
+
+
 class Trainer:
     """Everything a run holds; built from explicit pieces by :func:`build_trainer`."""
 
@@ -400,8 +430,6 @@ class Trainer:
         self.bc = a.bc_weight > 0
         if self.bc:
             self.keys += ["is_demo", "demo_action"]
-        self.nstep = NStep(a.n_step, a.gamma)
-        self._pending: list[TensorDictBase] = []
         self.step = 0
         self.rl_start = 0  # env steps taken before RL (demonstrations, DAgger)
         self.episode = 0
@@ -455,16 +483,12 @@ class Trainer:
 
     # ------------------------------------------------------------------ pieces of the loop
     def _store(self, td: TensorDictBase, demo_action: torch.Tensor | None) -> None:
-        tr = td.select(*self.replay_keys)
-        if self.bc:
-            tr["is_demo"] = torch.tensor([demo_action is not None])
-            tr["demo_action"] = demo_action if demo_action is not None else td["action"].clone()
-        self._pending += [r.select(*self.keys) for r in self.nstep.push(tr)]
-        # One replay write per 16 transitions (a PER extend costs ~1-3 ms whatever its size);
-        # always at an episode end, so checkpoints (written there) hold every transition.
-        if self._pending and (len(self._pending) >= 16 or bool(td["next", "done"])):
-            self.replay.extend(torch.stack(self._pending).to(self.cfg.device))
-            self._pending = []
+        """A transition of the trainer's own env outside the RL loop (demonstrations, DAgger),
+        through the loop's :class:`ReplayWriter` (one env)."""
+        if getattr(self, "_writer", None) is None:
+            self._writer = ReplayWriter(self, 1)
+        self._writer.push(0, td, demo_action)
+        self._writer.flush(force=bool(td["next", "done"]))
 
     def run_demos(self, logger, bar) -> None:
         """Seed the replay with noisy demonstrator episodes (trainer.demo_steps) and BC-pretrain.
@@ -541,13 +565,6 @@ class Trainer:
                     break
                 td = step_mdp(td)
         return steps, eps
-
-    def q_value(self, td: TensorDictBase) -> float:
-        """Q_1(s, a) of the trained critic (the loss module holds the critics' parameters)."""
-        lm = self.updater.loss
-        with torch.no_grad(), lm.qvalue_network_params[0].to_module(lm.qvalue_network):
-            out = lm.qvalue_network(td.select(self.critic_key, "action").clone())
-        return float(out["state_action_value"].mean())
 
     def bc_pretrain(self, n: int) -> None:
         """Behaviour cloning of the actor on the demonstrations: min mean_i m_i |pi(s_i) - a_i^demo|^2."""
@@ -675,7 +692,7 @@ def _log_episode(logger, rec: dict, step: int) -> None:
 
 
 class _Books:
-    """What follows episode ends: records, logs, evaluations, checkpoints (both loops use it).
+    """What follows episode ends in :func:`run_rl`: records, logs, evaluations, checkpoints.
 
     ``episode(result)`` writes one episode's record; ``after_episodes(first)`` then logs, and
     evaluates / checkpoints when due; ``first`` is the episode count before the episodes just
@@ -768,8 +785,6 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     from torchrl.record.loggers import get_logger
     from tqdm import tqdm
 
-    from rmpl.rollout import EpisodeStats, base_env_of
-
     check_train_config(cfg)
     run_dir.mkdir(parents=True, exist_ok=True)
     if (run_dir / "finished").exists():
@@ -820,82 +835,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         )
         tr.clock.lap("demos")
     books = _Books(tr, logger, bar)
-    # algo.q_weight_ramp: env steps over which w_Q of the actor loss goes 0 -> 1 from the first
-    # RL step (tr.rl_start, after the demonstrations; checkpointed, so resume reproduces it)
-    q_ramp = int(cfg.algo.get("q_weight_ramp", 0) or 0)
-    update_every = int(cfg.algo.get("update_every", 1))
-    # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
-    # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
-    label_online = bool(T.get("label_online", False)) and tr.bc
-    if check_collector_config(cfg) > 1 and tr.step < total:
-        # collector.num_envs = N > 1: N envs in lock-step (rmpl/parallel.py)
-        from rmpl.parallel import run_batched
-
-        run_batched(tr, books, label_online=label_online, q_ramp=q_ramp)
-    base = base_env_of(tr.env)
-    a_spec = tr.env.action_spec
-    while tr.step < total:
-        td = tr.env.reset()
-        stats = EpisodeStats(base, need_geometry=False)
-        stats.start(td)
-        rec = None
-        if T.record_every and tr.episode % T.record_every == 0:
-            from rmpl.viz import EpisodeRecorder
-
-            path = run_dir / "recordings" / f"train_ep{tr.episode:06d}.rrd"
-            rec = EpisodeRecorder(
-                path, tr.env, vae=tr.vae, meta={"episode": tr.episode, "step": tr.step}
-            )
-            rec.start(td)
-        q_start = None
-        tr.clock.lap("reset")
-        while True:
-            with torch.no_grad():
-                label = (
-                    tr.demonstrator()(td.select(*tr.demonstrator().in_keys))["action"]
-                    if label_online
-                    else None
-                )
-                tr.clock.lap("label")
-                if tr.step < T.warmup_steps:
-                    td["action"] = a_spec.rand()
-                else:
-                    with set_exploration_type(ExplorationType.RANDOM):
-                        td = tr.explore(td)
-                if q_start is None:
-                    q_start = tr.q_value(td)
-            tr.clock.lap("act")
-            td = tr.env.step(td)
-            stats.step(td)
-            if rec is not None:
-                rec.step(td)
-            tr.clock.lap("env")
-            tr._store(td, label)
-            tr.step += 1
-            tr.explore.step(1)
-            bar.update(1)
-            tr.clock.lap("store")
-            tr.anneal_per_beta()
-            if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
-                if q_ramp > 0:  # the value term of the actor loss comes in linearly
-                    tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
-                for _ in range(update_rounds(tr.step, 1, update_every) * cfg.algo.utd):
-                    books.losses = tr.updater.train_step(tr.replay)
-                    books.updates += 1
-            tr.clock.lap("update")
-            done = bool(td["next", "done"])
-            if done:
-                break
-            td = step_mdp(td)
-            tr.clock.lap("store")
-        result = stats.result()
-        result.update(episode=tr.episode, step=tr.step, q_start=q_start, sigma=tr.explore.sigma)
-        if rec is not None:
-            rec.finish(result)
-        books.episode(result)
-        tr.clock.lap("books")
-        books.after_episodes(tr.episode - 1)
-        tr.clock.lap("books")
+    if tr.step < total:
+        run_rl(tr, books)
     books.close()
     timing = tr.clock.summary(tr.step)
     bar.write("[rmpl.train] time per phase (rmpl/timing.py):\n" + format_timing(timing))
@@ -907,6 +848,172 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     }
     (run_dir / "finished").write_text(json.dumps(summary))
     return summary
+
+
+# --------------------------------------------------------------------------- the RL loop
+def run_rl(tr: Trainer, books: _Books) -> None:
+    """The RL phase of :func:`train` up to ``trainer.total_steps``: TD3 on ``collector.num_envs``
+    envs (module docstring), the trainer's own env when there is one, else N fresh worker envs
+    seeded by :func:`rmpl.parallel.env_seeds` (closed again at the end)."""
+    import functools
+
+    from rmpl.parallel import LocalEnv, WorkerEnvs, env_seeds, make_batched_env, make_worker_env
+    from rmpl.rollout import base_env_of
+
+    cfg = tr.cfg
+    n = check_collector_config(cfg)
+    if n == 1:
+        envs = LocalEnv(tr.env)
+    else:
+        make = functools.partial(make_worker_env, tr.task, **tr.stack_kw)
+        seeds = env_seeds(int(cfg.seed), n, tr.episode)
+        backend = cfg.collector.get("backend", "parallel")
+        batched = make_batched_env(make, seeds, backend, threads=int(cfg.threads))
+        envs = WorkerEnvs(batched, tr.task, base_env_of(tr.env).body_name)
+    try:
+        _rl_loop(tr, books, envs)
+    finally:
+        envs.close()
+
+
+def _rl_loop(tr: Trainer, books: _Books, envs) -> None:
+    """Act, step, store, update, and the bookkeeping of every episode end, for a batch ``envs``
+    of N >= 1 (:class:`rmpl.parallel.LocalEnv` or :class:`rmpl.parallel.WorkerEnvs`)."""
+    from rmpl.parallel import reset_ou_state
+
+    cfg, T = tr.cfg, tr.cfg.trainer
+    n, total = envs.n, int(T.total_steps)
+    utd, every = int(cfg.algo.utd), int(cfg.algo.get("update_every", 1))
+    # algo.q_weight_ramp: env steps over which w_Q of the actor loss goes 0 -> 1 from the first
+    # RL step (tr.rl_start, after the demonstrations; checkpointed, so resume reproduces it)
+    q_ramp = int(cfg.algo.get("q_weight_ramp", 0) or 0)
+    # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
+    # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
+    label_online = bool(T.get("label_online", False)) and tr.bc
+    record = int(T.record_every or 0)
+    if record and not envs.recordable:
+        books.bar.write(
+            "[rmpl.train] collector.num_envs > 1: training episodes are not recorded "
+            "(trainer.record_every); evaluations still are"
+        )
+        record = 0
+    writer = ReplayWriter(tr, n)
+
+    def start(i: int, td_i: TensorDictBase):
+        """Env i's episode begins (episode index ``tr.episode`` when there is one env)."""
+        stats = envs.new_stats(i, td_i)
+        rec = None
+        if record and tr.episode % record == 0:
+            from rmpl.viz import EpisodeRecorder
+
+            path = tr.run_dir / "recordings" / f"train_ep{tr.episode:06d}.rrd"
+            meta = {"episode": tr.episode, "step": tr.step}
+            rec = EpisodeRecorder(path, envs.env, vae=tr.vae, meta=meta)
+            rec.start(td_i)
+        return stats, rec
+
+    td = envs.reset()
+    books.t0, books.s0 = time.time(), tr.step  # perf/*: without the workers' start-up
+    stats, recs = map(list, zip(*(start(i, td[i]) for i in range(n))))
+    q_start: list[float | None] = [None] * n
+    tr.clock.lap("reset")
+    while True:
+        with torch.no_grad():
+            label = None
+            if label_online:
+                demo = tr.demonstrator()
+                label = demo(td.select(*demo.in_keys))["action"]
+            tr.clock.lap("label")
+            if tr.step < T.warmup_steps:
+                td["action"] = envs.action_spec.rand()
+            else:
+                with set_exploration_type(ExplorationType.RANDOM):
+                    td = _explore(tr, td)
+            if None in q_start:  # Q_1(s_0, a_0) of each new episode
+                q = _q_values(tr, td)
+                q_start = [float(q[i]) if v is None else v for i, v in enumerate(q_start)]
+        tr.clock.lap("act")
+        td = envs.step(td)
+        tr.clock.lap("env")
+        tr.step += n
+        tr.explore.step(n)
+        books.bar.update(n)
+        done = td["next", "done"].reshape(n).tolist()
+        for i in range(n):
+            ti = td[i]
+            stats[i].step(ti)
+            if recs[i] is not None:
+                recs[i].step(ti)
+            writer.push(i, ti, None if label is None else label[i])
+        # the budget is spent; with exact resume (one env) the episode in flight ends first, so
+        # the last checkpoint lies on an episode boundary (trainer.extend_from goes on exactly)
+        end = tr.step >= total and (all(done) or not envs.exact_resume)
+        writer.flush(force=any(done) or end)
+        tr.clock.lap("store")
+        tr.anneal_per_beta()
+        if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
+            if q_ramp > 0:  # the value term of the actor loss comes in linearly
+                tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
+            for _ in range(update_rounds(tr.step, n, every) * utd):
+                books.losses = tr.updater.train_step(tr.replay)
+                books.updates += 1
+        tr.clock.lap("update")
+        first = tr.episode
+        for i in (i for i in range(n) if done[i]):
+            result = envs.result(i, stats[i])
+            result.update(
+                episode=tr.episode, step=tr.step, q_start=q_start[i], sigma=tr.explore.sigma
+            )
+            if recs[i] is not None:
+                recs[i].finish(result)
+            books.episode(result)
+        if any(done) or end:
+            tr.clock.lap("books")
+            books.after_episodes(first)  # evaluation and checkpoint when due, before any reset
+        tr.clock.lap("books")
+        if end:
+            return
+        td = step_mdp(td)
+        tr.clock.lap("store")
+        if any(done):
+            td = envs.reset_done(td, done)
+            reset_ou_state(td, done)
+            for i in (i for i in range(n) if done[i]):
+                stats[i], recs[i] = start(i, td[i])
+                q_start[i] = None
+            tr.clock.lap("reset")
+
+
+def _on_device(tr: Trainer, td: TensorDictBase, keys) -> TensorDictBase:
+    """The entries ``keys`` of ``td`` on the run's device (worker envs live on the CPU)."""
+    dev = torch.device(tr.cfg.device)
+    sub = td.select(*[k for k in keys if k in td.keys()])
+    return sub if sub.get(keys[0]).device == dev else sub.to(dev)
+
+
+def _q_values(tr: Trainer, td: TensorDictBase) -> torch.Tensor:
+    """Q_1(s_i, a_i) of the trained critic for every env of the batch (CPU, shape [N]; the loss
+    module holds the critics' parameters)."""
+    lm = tr.updater.loss
+    sub = _on_device(tr, td, (tr.critic_key, "action")).clone()
+    with torch.no_grad(), lm.qvalue_network_params[0].to_module(lm.qvalue_network):
+        out = lm.qvalue_network(sub)
+    return out["state_action_value"].reshape(-1).cpu()
+
+
+def _explore(tr: Trainer, td: TensorDictBase) -> TensorDictBase:
+    """The exploration policy on the batch, on the run's device; the action (and OU state)
+    comes back to the envs' device."""
+    from rmpl.parallel import OU_KEYS
+
+    here = td.get("observation").device
+    if here == torch.device(tr.cfg.device):
+        return tr.explore(td)
+    out = tr.explore(_on_device(tr, td, ("observation", *OU_KEYS)))
+    for k in ("action", *OU_KEYS):
+        if k in out.keys():
+            td.set(k, out.get(k).to(here))
+    return td
 
 
 main = hydra_app(train, "train")

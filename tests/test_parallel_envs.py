@@ -1,4 +1,5 @@
-"""Several envs per run (``collector.num_envs > 1``, rmpl/parallel.py): short real runs."""
+"""Several envs per run (``collector.num_envs > 1``, rmpl/parallel.py): short real runs of the one
+RL loop (``rmpl.train.run_rl``) on a batch of N envs; N = 1 is tests/test_train.py's."""
 
 import json
 import subprocess
@@ -9,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 from smoke import compose_cfg, tiny_run
+from torchrl.envs.utils import step_mdp
 
 from rmpl.config import UsageError, to_container
 from rmpl.train import load_checkpoint, train
@@ -17,8 +19,8 @@ ROOT = Path(__file__).resolve().parent.parent
 SMALL = tiny_run(161)  # odd: the last batched step of 2 envs overshoots by one
 
 
-def _cfg(*extra, experiment="rpl_single_paper_state"):
-    return compose_cfg(*SMALL, *extra, experiment=experiment)
+def _cfg(*extra, experiment="rpl_single", **groups):
+    return compose_cfg(*SMALL, *extra, experiment=experiment, **groups)
 
 
 def _episodes(d: Path) -> list[dict]:
@@ -48,7 +50,8 @@ def test_two_parallel_envs_through_the_cli(tmp_path):
     """``python -m rmpl.train ... collector.num_envs=2``: ParallelEnv workers, all outputs."""
     run = tmp_path / "run"
     p = subprocess.run(
-        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single_paper_state", *SMALL,
+        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single", "recipe=paper", "obs=state",
+         *SMALL,
          "collector.num_envs=2", f"hydra.run.dir={run}"],
         cwd=ROOT, capture_output=True, text=True, timeout=240,
     )  # fmt: skip
@@ -83,7 +86,8 @@ def test_two_parallel_envs_through_the_cli(tmp_path):
 
 def test_bad_num_envs_is_one_line_and_exit_2(tmp_path):
     p = subprocess.run(
-        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single_state", "collector.num_envs=0",
+        [sys.executable, "-m", "rmpl.train", "experiment=rpl_single", "obs=state",
+         "collector.num_envs=0",
          f"hydra.run.dir={tmp_path}/run"],
         cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
@@ -121,8 +125,7 @@ def test_online_labels_and_q_ramp_in_the_batched_loop(tmp_path):
     from torchrl.record.loggers import get_logger
     from tqdm import tqdm
 
-    from rmpl.parallel import run_batched
-    from rmpl.train import Trainer, _Books
+    from rmpl.train import Trainer, _Books, run_rl
 
     cfg = _cfg(
         "trainer.label_online=true",
@@ -133,12 +136,13 @@ def test_online_labels_and_q_ramp_in_the_batched_loop(tmp_path):
         "algo.batch_size=16",  # updates start at step 16 (+ n-step delay)
         "collector.num_envs=2",
         "collector.backend=serial",
-        experiment="rpl_single_state",
+        experiment="rpl_single",
+        recipe="teacher",
     )
     tr = Trainer(cfg, tmp_path)
     logger = get_logger("csv", logger_name=str(tmp_path), experiment_name="logs")
     books = _Books(tr, logger, tqdm(disable=True))
-    run_batched(tr, books, label_online=True, q_ramp=1000)
+    run_rl(tr, books)
     books.close()
     assert tr.step == 40 and tr.updater.q_weight == pytest.approx(40 / 1000)
     assert books.updates > 0 and books.updates % 2 == 0  # 2 envs x algo.utd per batched step
@@ -184,7 +188,8 @@ def test_episode_records_from_tensordicts_equal_the_base_envs(tmp_path):
 
 
 def _vision_cfg(tmp_path, num_envs: int, *extra):
-    """A 40-step rpl_single run on a saved random VAE (latent 16)."""
+    """A 40-step rpl_single run (the paper's recipe: the actor reads z) on a saved random VAE
+    (latent 16)."""
     from rmpl.vision.vae import BetaVAE, save_vae
 
     torch.manual_seed(0)
@@ -198,6 +203,7 @@ def _vision_cfg(tmp_path, num_envs: int, *extra):
         f"obs.vae_checkpoint={path}",
         *extra,
         experiment="rpl_single",
+        obs="vision",
     )
 
 
@@ -230,3 +236,31 @@ def test_vision_with_an_asymmetric_critic(tmp_path, num_envs):
     assert w0 and w0[0].shape[-1] == n_priv + 7
     actor_w0 = [v for k, v in s["actor"].items() if k.endswith("weight")][0]
     assert actor_w0.shape[-1] == n_obs
+
+
+def test_one_env_is_the_trainers_own_env_as_a_batch_of_one(tmp_path):
+    """N = 1: the loop's batch is the trainer's env itself (rmpl.parallel.LocalEnv), [1]-shaped,
+    stepping exactly as the env does; it resets only when asked, after the bookkeeping."""
+    from rmpl.parallel import LocalEnv
+    from rmpl.stack import make_stack
+    from rmpl.train import Trainer
+
+    tr = Trainer(_cfg(), tmp_path)
+    twin = make_stack(tr.task, seed=int(tr.cfg.seed), **tr.stack_kw)  # the same env, alone
+    envs = LocalEnv(tr.env)
+    td, ref = envs.reset(), twin.reset()
+    assert td.batch_size == (1,) and envs.action_spec.shape == (1, 7)
+    torch.manual_seed(0)
+    for _ in range(3):
+        td["action"] = envs.action_spec.rand()
+        ref["action"] = td["action"][0]
+        td, ref = envs.step(td), twin.step(ref)
+        assert td.batch_size == (1,)
+        for key in ("observation", ("next", "observation"), ("next", "reward")):
+            assert torch.equal(td[0][key], ref[key]), key
+        td, ref = step_mdp(td), step_mdp(ref)
+    assert envs.reset_done(td, [False]) is td  # not done: the episode goes on
+    fresh = envs.reset_done(td, [True])
+    assert torch.equal(fresh[0]["observation"], twin.reset()["observation"])
+    envs.close()  # leaves the trainer's env open: evaluations and demonstrations use it
+    assert tr.env.reset().batch_size == ()

@@ -17,8 +17,8 @@ from rmpl.train import Trainer, extend_run, load_checkpoint, train
 SMALL = tiny_run(160)
 
 
-def _cfg(*extra, experiment="rpl_single_paper_state"):
-    return compose_cfg(*SMALL, *extra, experiment=experiment)
+def _cfg(*extra, experiment="rpl_single", **groups):
+    return compose_cfg(*SMALL, *extra, experiment=experiment, **groups)
 
 
 def _episodes(d: Path):
@@ -216,12 +216,12 @@ def test_algo_update_selects_the_td3_implementation(tmp_path):
     from rmpl.td3_fast import FastTD3Updater
 
     assert isinstance(Trainer(_cfg(), tmp_path / "a").updater, FastTD3Updater)
-    tr = Trainer(_cfg("++algo.update_path=torchrl"), tmp_path / "b")
+    tr = Trainer(_cfg("algo.update_path=torchrl"), tmp_path / "b")
     assert type(tr.updater) is TD3Updater and tr.updater.path == "torchrl"
     with pytest.raises(UsageError, match="algo.update_path='adam'; allowed: fast, torchrl"):
-        train(_cfg("++algo.update_path=adam"), tmp_path / "c")
+        train(_cfg("algo.update_path=adam"), tmp_path / "c")
     with pytest.raises(UsageError, match="update_path=torchrl cannot train obs.critic=privileged"):
-        train(_cfg("++algo.update_path=torchrl", "obs.critic=privileged"), tmp_path / "d")
+        train(_cfg("algo.update_path=torchrl", "obs.critic=privileged"), tmp_path / "d")
 
 
 def test_saving_best_keeps_the_last_checkpoints_replay(tmp_path):
@@ -293,7 +293,8 @@ def test_dagger_and_critic_warmup_count_their_env_steps(tmp_path):
         "trainer.critic_warmup_updates=4",
         "trainer.bc_batch_size=32",
         "trainer.total_steps=200",
-        experiment="rpl_single_state",
+        experiment="rpl_single",
+        recipe="teacher",
     )
     summary = train(cfg, tmp_path)
     evals = [json.loads(x) for x in (tmp_path / "evals.jsonl").read_text().splitlines()]
@@ -314,7 +315,8 @@ def test_online_labels_mark_every_rl_transition_as_a_demonstration(tmp_path):
         "trainer.demo_steps=0",
         "trainer.warmup_steps=0",
         "trainer.total_steps=50",
-        experiment="rpl_single_state",
+        experiment="rpl_single",
+        recipe="teacher",
     )
     train(cfg, tmp_path)
     from rmpl.memory import make_replay
@@ -329,7 +331,9 @@ def test_online_labels_mark_every_rl_transition_as_a_demonstration(tmp_path):
 
 
 def test_a_budget_spent_on_demonstrations_still_leaves_a_checkpoint(tmp_path):
-    cfg = _cfg("trainer.demo_steps=80", "trainer.total_steps=20", experiment="rpl_single_state")
+    cfg = _cfg(
+        "trainer.demo_steps=80", "trainer.total_steps=20", experiment="rpl_single", recipe="teacher"
+    )
     summary = train(cfg, tmp_path)
     s = load_checkpoint(tmp_path / "checkpoint.pt")
     assert s["step"] == summary["step"] >= 80 and s["replay_dir"]
@@ -392,7 +396,7 @@ def test_periodic_evaluations_do_not_change_the_run(tmp_path):
     often = [o for o in SMALL if not o.startswith("trainer.eval_every=")] + [
         "trainer.eval_every=50"
     ]
-    train(compose_cfg(*often, experiment="rpl_single_paper_state"), tmp_path / "often")
+    train(compose_cfg(*often, experiment="rpl_single"), tmp_path / "often")
     train(_cfg(), tmp_path / "once")
     evals = (tmp_path / "often" / "evals.jsonl").read_text().splitlines()
     assert len(evals) >= 3  # the test has teeth only if evaluations ran mid-run

@@ -51,7 +51,7 @@ def env_seeds(seed: int, n: int, episode: int = 0) -> list[int]:
 
     They never equal the seed of the trainer's own env (``seed``, demonstrations) or of another
     run's envs (``seed' != seed``), and stay below the evaluation scenes (5e6 and up) for
-    ``seed < 999``. A run resumed at episode ``E > 0`` draws fresh seeds from
+    ``seed < 4999``. A run resumed at episode ``E > 0`` draws fresh seeds from
     ``SeedSequence([seed, i, E])`` (below 1e6), so it does not replay the scenes of its start.
     """
     if episode == 0:

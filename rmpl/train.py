@@ -853,8 +853,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
 # --------------------------------------------------------------------------- the RL loop
 def run_rl(tr: Trainer, books: _Books) -> None:
     """The RL phase of :func:`train` up to ``trainer.total_steps``: TD3 on ``collector.num_envs``
-    envs (module docstring), the trainer's own env when there is one, else N fresh worker envs
-    seeded by :func:`rmpl.parallel.env_seeds` (closed again at the end)."""
+    envs (module docstring). One env: the trainer's own (:class:`rmpl.parallel.LocalEnv`); N > 1:
+    N fresh worker envs seeded by :func:`rmpl.parallel.env_seeds`, closed again at the end."""
     import functools
 
     from rmpl.parallel import LocalEnv, WorkerEnvs, env_seeds, make_batched_env, make_worker_env

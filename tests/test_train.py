@@ -370,7 +370,7 @@ def test_pretraining_on_a_cache_miss_leaves_the_run_as_a_cache_hit_would(tmp_pat
     cfg = compose_cfg(
         "debug=smoke", "vision.num_threads=1",
         "trainer.progress=false", "trainer.record_eval=false",
-        experiment="rpl_single_readout",
+        experiment="rpl_single", recipe="teacher", obs="vision",  # perception=readout (A's)
     )  # fmt: skip
     seen = []
     for name in ("miss", "hit"):

@@ -3,12 +3,27 @@
 What is evaluated (``policy=learned``): ``checkpoint=PATH``, else ``run=DIR``, else every
 finished seed of the training experiment that the eval experiment names (``eval_of``, default
 its own ``name``), newest sweep first. Each is run for ``eval.trials`` trials (default 50, the
-paper's) on the fixed scene seeds ``eval.seed + i`` (training never uses seeds >= 10^6) with the
-deterministic actor. ``policy=zero`` is the RMPflow baseline with no residual, ``policy=random``
-a uniformly random residual, ``policy=heuristic`` the hand-written residual of
-:mod:`rmpl.heuristic`: the floors beside every learned number. ``policy=oracle`` is classical
-RMPflow with the analytic collision-avoidance leaf (:mod:`rmpl.rmp.collision`, true obstacle
-geometry) and a zero residual.
+paper's) on fixed scenes with the deterministic actor: ``eval.scenes`` (``validation``, seeds
+5e6 + i; ``test``, 9e6 + i, docs/protocol.md) unless ``eval.seed`` names the first.
+``policy=zero`` is the RMPflow baseline with no residual, ``policy=random`` a uniformly random
+residual, ``policy=heuristic`` the hand-written residual of :mod:`rmpl.heuristic`: the floors
+beside every learned number. ``policy=oracle`` is classical RMPflow with the analytic
+collision-avoidance leaf (:mod:`rmpl.rmp.collision`, true obstacle geometry) and a zero residual.
+
+The policy is the run's (its ``obs`` and ``rmp`` come from its stored config, whatever the
+evaluation's config says), and so is its perception: a policy with a readout
+(``obs.readout=true``) is deployed as its stored ``obs.deploy`` says
+(:class:`rmpl.settings.DeploySettings`: the readout of z, the padded readout or the obstacle-set
+CNN; held or not -- every image is read when the obstacles move; a depth margin), so a run's
+canonical evaluation needs no flag. A run stored before ``obs.deploy`` existed is deployed on the
+readout of every image with no margin, as it was evaluated then; one trained with a setting this
+version no longer has is refused with one line.
+
+Diagnostics that hand the policy privileged information: ``eval.privileged=positions`` (it reads
+the simulator's positions instead of its perception's) and ``eval.privileged=leaf`` (the analytic
+collision leaf on the true obstacles joins its tree); ``eval.collision_leaf=perceived`` adds the
+leaf on spheres at the run's perceived positions instead (a hybrid; with ``policy=zero`` or
+``oracle`` and ``run=DIR``: the classical floor on that run's perception).
 
 Writes ``eval.json`` (``trials``, ``success_rate``, ``success_ci95`` (Wilson 95%, per
 checkpoint; ``None`` when checkpoints are pooled), ``near_goal_rate``, ``failure_rate``,
@@ -18,10 +33,11 @@ checkpoint, and prints a table. The output directory is named from the overrides
 checkpoint evaluated (``outputs/eval/NAME/eval.trials=50,run=sweeps+study+x_s0``), so that
 evaluations of different runs never share one. The copy is ``eval_NAME.json`` when the evaluation
 ran with the experiment's own settings, and ``eval_NAME,KEY=VALUE,....json`` listing every
-setting (``policy``, ``eval``, ``env``, ``rmp``, ``obs``) that differed otherwise
+setting (``policy``, ``eval``, ``env``, ``rmp``) that differed otherwise
 (:func:`settings_tag`; ``eval_NAME,settings=DIGEST.json`` when that list is too long for a file
-name; ``eval.json`` holds it as ``settings``): a diagnostic evaluation (``eval.obstacle_noise=0.05``, ``debug=smoke``)
-never overwrites the canonical one. A checkpoint other than the run's final ``checkpoint.pt``
+name; ``eval.json`` holds it as ``settings``): a diagnostic evaluation (``eval.privileged=...``,
+``debug=smoke``) never overwrites the canonical one; a privileged one is always tagged, even when
+its experiment sets it. A checkpoint other than the run's final ``checkpoint.pt``
 (``checkpoint=RUN/best.pt``) gets ``...,checkpoint=best.json``: the canonical copy is always the
 final checkpoint's.
 """
@@ -30,33 +46,29 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
 import torch
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tensordict.nn import TensorDictModuleBase
 
 from rmpl.config import CONF_DIR, flatten, hydra_app, to_container
 from rmpl.errors import UsageError
 from rmpl.outcomes import RATES
+from rmpl.settings import (
+    EvalSettings,
+    ObsSettings,
+    Reading,
+    RmpSettings,
+    RunSettings,
+    task_config,
+)
 
-POLICIES = ("learned", "zero", "random", "heuristic", "oracle")
 # env settings that change the rendered image: an image policy is evaluated with its training
 # run's values (its VAE was trained on those images), whatever the evaluation's config says
 RENDER_KEYS = ("image_size", "shadows")
-# eval.readout: what a policy trained with obs.readout=true reads (rmpl.perception.readout)
-READOUTS = (
-    "latent",
-    "truth",
-    "first",
-    "truth_repeat",
-    "truth_ordered",
-    "padded",
-    "padded_first",
-    "set_cnn",
-)
 
 
 class ConstantResidual(TensorDictModuleBase):
@@ -115,20 +127,27 @@ def grid_cell(checkpoint: Path) -> str:
     return ",".join(items) or "default"
 
 
-def padded_readout(state: dict, vae, readout, setting: str = "eval.readout=padded"):
-    """``eval.readout=padded`` (and ``padded_first``, held): the readout of the run's VAE with
-    the same slots, refitted on the VAE's collection with 1 to n obstacles, each empty slot
-    labelled by an ordered copy of a present obstacle (:func:`rmpl.perception.readout.fit_readout`;
-    fitted once, cached beside the VAE as ``readout_n1..n_sn_ordered.pt``); None for a run
-    without a readout. ``setting`` names the setting in an error about the VAE's collection."""
-    if readout is None:
-        return None
+def padded_readout(state: dict, vae, readout, setting: str = "obs.deploy.source=padded"):
+    """``obs.deploy.source=padded``: the readout of the run's VAE with the same slots, refitted on
+    the VAE's collection with 1 to n obstacles, each empty slot labelled by an ordered copy of a
+    present obstacle (:func:`rmpl.perception.readout.fit_readout`; fitted once, cached beside the
+    VAE as ``readout_n1..n_sn_ordered.pt``). ``setting`` names the setting in an error about
+    the VAE's collection."""
     from rmpl.perception.readout import resolve_readout
 
     n = readout.num_slots
     counts = tuple(range(1, n + 1))
     ro, _ = resolve_readout(state["vae"]["path"], vae, counts, n, "ordered", setting)
     return ro
+
+
+def run_settings(tcfg: dict, where: str) -> tuple[ObsSettings, RmpSettings]:
+    """(obs, rmp) settings of a run's stored config; ``where`` (``checkpoint=PATH``) prefixes an
+    error (a setting this version no longer has, or an impossible one)."""
+    try:
+        return ObsSettings.from_dict(tcfg["obs"]), RmpSettings.from_dict(tcfg["rmp"])
+    except UsageError as e:
+        raise UsageError(f"{where}: {e}") from None
 
 
 def load_learned(path: Path, device: str = "cpu"):
@@ -140,13 +159,19 @@ def load_learned(path: Path, device: str = "cpu"):
     if "updater" not in s or "config" not in s:
         raise UsageError(f"checkpoint={path} is not an rmpl.train checkpoint")
     tcfg = s["config"]
+    obs, _ = run_settings(tcfg, f"checkpoint={path}")
     vae = None
-    if tcfg["obs"]["kind"] == "vision":
-        from rmpl.vision.vae import load_vae
+    if obs.kind == "vision":
+        from rmpl.vision.vae import CheckpointError, load_vae
 
-        vae, _ = load_vae(s["vae"]["path"])
+        try:
+            vae, _ = load_vae(s["vae"]["path"])
+        except (OSError, CheckpointError) as e:
+            raise UsageError(
+                f"checkpoint={path}: its VAE {s['vae']['path']} cannot be read ({e})"
+            ) from None
     readout = None
-    if tcfg["obs"].get("readout", False):
+    if obs.readout:
         from rmpl.perception.readout import LatentReadout
 
         try:
@@ -267,7 +292,9 @@ def table(rows: list[tuple[str, dict]]) -> str:
     return "\n".join(lines)
 
 
-SETTINGS = ("policy", "eval", "env", "rmp", "obs")  # what an evaluation's numbers depend on
+# what an evaluation's numbers depend on (a learned policy's obs and rmp are its run's, whatever
+# the evaluation's config says; rmp still sets the floors' tree)
+SETTINGS = ("policy", "eval", "env", "rmp")
 
 
 def _experiment_defaults(name: str) -> DictConfig:
@@ -290,18 +317,20 @@ def _item(v) -> str:
     return text.replace("/", "+")
 
 
+def _flat_settings(cfg: DictConfig) -> dict:
+    return flatten({k: to_container(cfg[k]) if isinstance(cfg[k], DictConfig) else cfg[k]
+                    for k in SETTINGS if k in cfg})  # fmt: skip
+
+
 def settings_tag(cfg: DictConfig) -> str:
     """The evaluation settings of ``cfg`` that differ from its experiment's own, as sorted
-    ``key=value`` items joined by ``,`` ('' when there are none)."""
-    ref = _experiment_defaults(str(cfg.name))
-    a = flatten({k: to_container(cfg[k]) if isinstance(cfg[k], DictConfig) else cfg[k]
-                  for k in SETTINGS if k in cfg})  # fmt: skip
-    b = flatten({k: to_container(ref[k]) if isinstance(ref[k], DictConfig) else ref[k]
-                  for k in SETTINGS if k in ref})  # fmt: skip
-    diff = sorted(k for k in a.keys() | b.keys() if a.get(k) != b.get(k))
-    if a.get("eval.readout") != "set_cnn":  # the perception's settings mean nothing without it
-        diff = [k for k in diff if not k.startswith("eval.perception.")]
-    return ",".join(f"{k}={_item(a.get(k))}" for k in diff)
+    ``key=value`` items joined by ``,`` ('' when there are none); a privileged diagnostic
+    (``eval.privileged``) is always among them, even when its experiment sets it."""
+    a, b = _flat_settings(cfg), _flat_settings(_experiment_defaults(str(cfg.name)))
+    diff = {k for k in a.keys() | b.keys() if a.get(k) != b.get(k)}
+    if a.get("eval.privileged", "none") != "none":
+        diff.add("eval.privileged")
+    return ",".join(f"{k}={_item(a.get(k))}" for k in sorted(diff))
 
 
 def render_settings(env_cfg: dict, train_env: dict) -> tuple[dict, list[str]]:
@@ -323,188 +352,152 @@ def render_settings(env_cfg: dict, train_env: dict) -> tuple[dict, list[str]]:
     return out, notes
 
 
+@dataclass
+class Source:
+    """What one evaluated policy is built from: its checkpoint (None for a floor without a run),
+    the run's stored config and typed settings, its VAE and its perception (what its readout
+    slots read when deployed: a LatentReadout or a SetPerception; None without a readout)."""
+
+    path: Path | None
+    state: dict | None
+    tcfg: dict
+    obs: ObsSettings
+    rmp: RmpSettings
+    vae: object = None
+    perception: object = None
+
+
+def perception_of(src: Source, readout, ev: EvalSettings, progress: bool) -> tuple[object, str]:
+    """(what the run's readout slots read when deployed, a note for the log) from its
+    ``obs.deploy`` (``eval.privileged=positions`` reads the simulator instead: the readout only
+    gives the slots)."""
+    deploy = src.obs.deploy
+    if ev.privileged == "positions" or deploy.source == "readout":
+        return readout, ""
+    if deploy.source == "padded":  # z's readout refitted on 1..n obstacles
+        return padded_readout(src.state, src.vae, readout), "the padded readout"
+    from rmpl.perception.set_cnn import perception_for_run
+
+    task = task_config(src.tcfg["env"], pixels=True)  # the run's images and obstacle shapes
+    net, where = perception_for_run(
+        task, src.rmp.as_dict(), readout.num_slots, deploy.cnn, progress=progress, vae=src.vae,
+        vae_path=src.state.get("vae", {}).get("path"),
+    )  # fmt: skip
+    return net, f"the set CNN {where}"
+
+
 def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     from rmpl.heuristic import HeuristicResidual
     from rmpl.rollout import summarize
-    from rmpl.settings import task_config
     from rmpl.stack import make_stack
 
-    if cfg.policy not in POLICIES:
-        raise UsageError(f"policy={cfg.policy}; allowed: {', '.join(POLICIES)}")
-    trials, seed = int(cfg.eval.trials), int(cfg.eval.seed)
-    if trials <= 0:
-        raise UsageError(f"eval.trials={trials} must be a positive integer")
-    noise = float(cfg.eval.get("obstacle_noise", 0.0))  # m; rmpl.obs.ObstacleNoise (a diagnostic)
-    if noise < 0:
-        raise UsageError(f"eval.obstacle_noise={noise} must be >= 0 (metres)")
-    readout_src = str(cfg.eval.get("readout", "latent"))  # a diagnostic (rmpl.perception.readout)
-    if readout_src not in READOUTS:
-        raise UsageError(f"eval.readout={readout_src!r}; allowed: {', '.join(READOUTS)}")
-    leaf = str(cfg.eval.get("collision_leaf", "none"))  # rmpl.rmp.collision on what obstacles
-    if leaf not in ("none", "truth", "readout"):
-        raise UsageError(f"eval.collision_leaf={leaf!r}; allowed: none, truth, readout")
-    # a floor on the image: the classical tree avoiding what a readout policy's run reads off z
-    borrowed = leaf == "readout" and cfg.policy in ("zero", "oracle")
-    if leaf == "readout" and cfg.policy not in ("learned", "zero", "oracle"):
-        raise UsageError("eval.collision_leaf=readout needs policy=learned, zero or oracle")
+    ev, run = EvalSettings.from_cfg(cfg), RunSettings.from_cfg(cfg)
+    trials, seed = ev.trials, ev.first_scene
+    # the classical tree on a run's perception: a floor that borrows a run's VAE and readout
+    borrowed = ev.collision_leaf == "perceived" and ev.policy in ("zero", "oracle")
     if borrowed and not (cfg.run or cfg.checkpoint):
         raise UsageError(
-            f"policy={cfg.policy} eval.collision_leaf=readout reads the VAE and readout of a "
+            f"policy={ev.policy} eval.collision_leaf=perceived reads the VAE and perception of a "
             "run=DIR or checkpoint=PATH trained with obs.readout=true; give one"
         )
-    radius = float(cfg.eval.get("perceived_radius", 0.06))
-    if leaf == "readout" and not radius > 0:
-        raise UsageError(f"eval.perceived_radius={radius} must be > 0 (metres)")
-    # a deployment margin: the clearance features' spheres at the readout's positions (None: the
-    # training run's obs.clearance_radius)
-    clr = cfg.eval.get("clearance_radius")
-    if clr is not None and (isinstance(clr, bool) or not isinstance(clr, (int, float)) or clr <= 0):
-        raise UsageError(f"eval.clearance_radius={clr} must be > 0 (metres) or null")
-    # a deployment margin along the camera's ray for the perceived spheres (PerceivedObstacles)
-    margin = cfg.eval.get("depth_margin", 0.0)
-    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not margin >= 0:
-        raise UsageError(f"eval.depth_margin={margin} must be >= 0 (metres)")
-    margin = float(margin)
-    from rmpl.perception.readout import DEPTH_SIDES
-
-    side = cfg.eval.get("depth_side", "both")
-    if side not in DEPTH_SIDES:
-        raise UsageError(f"eval.depth_side={side!r}; allowed: {', '.join(DEPTH_SIDES)}")
-    if side != "both" and not margin:
-        raise UsageError(f"eval.depth_side={side} needs eval.depth_margin > 0 (metres)")
-    torch.set_num_threads(int(cfg.threads))
-    counts = list(cfg.eval.obstacle_counts) if cfg.eval.obstacle_counts else [None]
+    torch.set_num_threads(run.threads)
+    counts = list(ev.obstacle_counts) if ev.obstacle_counts else [None]
     env_cfg = to_container(cfg.env)
-    groups, render_notes = [], []
-    if cfg.policy == "learned" or borrowed:
-        sources = [(p, *load_learned(p)) for p in find_checkpoints(cfg)]
-    else:
-        sources = [(None, None, OmegaConf.to_container(cfg, resolve=True), None, None)]
-    cells = sorted({grid_cell(p) for p, *_ in sources if p is not None})
-    multi_cell = len(cells) > 1
-    if readout_src != "latent" and not any(s[4] is not None for s in sources):
-        raise UsageError(
-            f"eval.readout={readout_src} needs a policy trained with obs.readout=true (none of "
-            "the checkpoints to evaluate was)"
+    progress = bool(cfg.trainer.progress)
+    sources: list[tuple[Source, object]] = []  # (source, its readout)
+    if ev.policy == "learned" or borrowed:
+        for p in find_checkpoints(cfg):
+            state, tcfg, vae, readout = load_learned(p)
+            obs, rmp = run_settings(tcfg, f"checkpoint={p}")  # the run's perception, deployed
+            sources.append((Source(p, state, tcfg, obs, rmp, vae), readout))
+    else:  # a floor: the policy reads nothing of the observation
+        state_obs = ObsSettings(kind="state", relative=True)
+        sources.append(
+            (Source(None, None, to_container(cfg), state_obs, RmpSettings.from_cfg(cfg)), None)
         )
-    if leaf == "readout" and not all(s[4] is not None for s in sources):
+    with_readout = [readout is not None for _, readout in sources]
+    if ev.privileged == "positions" and not all(with_readout):
         raise UsageError(
-            "eval.collision_leaf=readout needs policies trained with obs.readout=true (it avoids "
-            "the obstacles their readout sees)"
+            "eval.privileged=positions needs policies trained with obs.readout=true (it replaces "
+            "the positions their perception reads)"
         )
-    clearance_runs = [s[4] is not None and s[2]["obs"].get("obstacle_features") == "clearance"
-                      for s in sources]  # fmt: skip
-    if clr is not None and (cfg.policy != "learned" or not all(clearance_runs)):
+    if ev.collision_leaf == "perceived" and not all(with_readout):
         raise UsageError(
-            "eval.clearance_radius needs policy=learned trained with obs.readout=true and "
-            "obs.obstacle_features=clearance (it sizes the spheres at the readout's positions)"
+            "eval.collision_leaf=perceived needs policies trained with obs.readout=true (it "
+            "avoids the obstacles their perception reads)"
         )
-    if margin and leaf != "readout" and not (cfg.policy == "learned" and all(clearance_runs)):
-        raise UsageError(
-            "eval.depth_margin needs spheres at perceived positions: eval.collision_leaf=readout, "
-            "or policy=learned trained with obs.readout=true and obs.obstacle_features=clearance"
-        )
-    if readout_src in ("padded", "padded_first"):  # z's readout refitted on 1..n obstacles
-        setting = f"eval.readout={readout_src}"
-        sources = [
-            (p, st, tc, v, padded_readout(st, v, ro, setting)) for p, st, tc, v, ro in sources
-        ]
     perceptions = []
-    if readout_src == "set_cnn":  # a CNN on the first image in the readout's place
-        from rmpl.perception.set_cnn import perception_for_run
-        from rmpl.settings import CnnSettings
-
-        perception = CnnSettings(**to_container(cfg.eval.perception))
-        for i, (p, st, tc, v, ro) in enumerate(sources):
-            if ro is not None:
-                net, where = perception_for_run(task_config(tc["env"], pixels=True), tc["rmp"],
-                                                ro.num_slots, perception,
-                                                progress=bool(cfg.trainer.progress), vae=v,
-                                                vae_path=st.get("vae", {}).get("path"))  # fmt: skip
-                print(f"[rmpl.eval] {p}: eval.readout=set_cnn reads {where}")
-                perceptions.append(str(where))
-                sources[i] = (p, st, tc, v, net)
-    for path, state, tcfg, vae, readout in sources:
-        obs_kind = tcfg["obs"]["kind"] if cfg.policy == "learned" or borrowed else "state"
+    for src, readout in sources:
+        if readout is not None:
+            src.perception, note = perception_of(src, readout, ev, progress)
+            if note:
+                print(
+                    f"[rmpl.eval] {src.path}: obs.deploy.source={src.obs.deploy.source} reads {note}"
+                )
+                perceptions.append(note)
+    cells = sorted({grid_cell(s.path) for s, _ in sources if s.path is not None})
+    multi_cell = len(cells) > 1
+    groups, render_notes = [], []
+    for src, _ in sources:
+        path, tcfg, obs = src.path, src.tcfg, src.obs
         run_env = env_cfg
-        if obs_kind == "vision":
+        if obs.kind == "vision":
             run_env, notes = render_settings(env_cfg, tcfg["env"])
             for note in notes:
                 print(f"[rmpl.eval] {path}: {note}")
             render_notes += [f"{path}: {n}" for n in notes]
-        task = task_config(run_env, pixels=obs_kind == "vision")
+        task = task_config(run_env, pixels=obs.kind == "vision")
+        moving = task.obstacle_motion != "none"
+        if ev.privileged == "positions":
+            reading = Reading(truth=True, depth_margin=float(obs.deploy.depth_margin))
+        else:
+            reading = obs.deployed(moving=moving)
+        if obs.readout and obs.deploy.hold and moving:
+            print(f"[rmpl.eval] {path}: the obstacles move; every image is read (obs.deploy.hold)")
+        leaf = ev.policy == "oracle" or ev.privileged == "leaf" or ev.collision_leaf == "perceived"
+        rmp = src.rmp.with_collision() if leaf else src.rmp
+        radius = ev.perceived_radius if ev.collision_leaf == "perceived" else None
         for n in counts:
             t = task if n is None else replace(task, num_obstacles=int(n), min_obstacles=None)
-            with_leaf = cfg.policy == "oracle" or leaf != "none"
-            rmp = dict(tcfg["rmp"], collision=True) if with_leaf else tcfg["rmp"]
             env = make_stack(
-                t,
-                rmp=rmp,
-                obs_kind=obs_kind,
-                relative=tcfg["obs"]["relative"],
-                # runs trained before the setting existed: the evaluation's own value
-                obstacle_padding=tcfg["obs"].get(
-                    "obstacle_padding", cfg.obs.get("obstacle_padding", "zeros")
-                ),
-                # part of the actor's input: always the training run's (off before it existed)
-                obstacle_velocity=bool(tcfg["obs"].get("obstacle_velocity", False)),
-                obstacle_features=tcfg["obs"].get("obstacle_features", "full"),
-                clearance_radius=float(
-                    clr if clr is not None else tcfg["obs"].get("clearance_radius", 0.06)
-                ),
-                actor_latent=bool(tcfg["obs"].get("actor_latent", True)),
-                obstacle_noise=noise,
-                vae=vae,
-                readout=readout,
-                readout_truth=readout_src.startswith("truth"),
-                perceived_radius=radius if leaf == "readout" else None,
-                depth_margin=margin,
-                depth_side=side,
-                # first, padded_first: hold the positions read at the first step;
-                # truth_repeat|ordered: empty slots read copies of present obstacles, not zeros
-                readout_hold=readout_src in ("first", "padded_first", "set_cnn"),
-                readout_padding=readout_src.removeprefix("truth_")
-                if readout_src.startswith("truth_")
-                else "zeros",
-                seed=seed,
-            )
-            if cfg.policy == "learned":
-                policy = build_actor(state, env, tcfg)
-            elif cfg.policy == "heuristic":
-                policy = HeuristicResidual(action_scale=tcfg["rmp"]["action_scale"])
+                t, rmp=rmp, obs=obs, reading=reading, vae=src.vae, readout=src.perception,
+                perceived_radius=radius, seed=seed,
+            )  # fmt: skip
+            if ev.policy == "learned":
+                policy = build_actor(src.state, env, tcfg)
+            elif ev.policy == "heuristic":
+                policy = HeuristicResidual(action_scale=rmp.action_scale)
             else:  # zero, random; oracle = zero residual on the tree with the collision leaf
-                policy = ConstantResidual("zero" if cfg.policy == "oracle" else cfg.policy, seed)
+                policy = ConstantResidual("zero" if ev.policy == "oracle" else ev.policy, seed)
             tag = (f"seed{tcfg['seed']}_" if path else "") + (f"n{n}_" if n is not None else "")
             per_trial = evaluate_policy(
                 env, policy, trials=trials, seed=seed, record_dir=out_dir / "recordings",
-                record_all=bool(cfg.record), video=bool(cfg.eval.video), vae=vae, tag=tag,
+                record_all=ev.record, video=ev.video, vae=src.vae, tag=tag,
             )  # fmt: skip
             env.close()
             cell = grid_cell(path) if path else None
             label = (
-                f"{cfg.policy}"
+                f"{ev.policy}"
                 + (f" [{cell}]" if cell and multi_cell else "")
                 + (f" seed={tcfg['seed']}" if path else "")
                 + (f" n={n}" if n is not None else "")
             )
+            deploy = asdict(obs.deploy) if obs.readout else None
             groups.append({"checkpoint": str(path) if path else None, "train_seed": tcfg.get("seed"), "num_obstacles": t.num_obstacles,
-                           "cell": cell, "label": label, "summary": summarize(per_trial), "per_trial": per_trial})  # fmt: skip
-    result = {"experiment": cfg.name, "policy": cfg.policy, "eval_seed": seed, **aggregate(groups)}
-    if noise:
-        result["obstacle_noise"] = noise
-    if readout_src != "latent":
-        result["readout"] = readout_src
+                           "cell": cell, "label": label, "deploy": deploy, "summary": summarize(per_trial), "per_trial": per_trial})  # fmt: skip
+    result = {"experiment": cfg.name, "policy": ev.policy, "eval_seed": seed,
+              "scenes": ev.scenes if ev.seed is None else None, **aggregate(groups)}  # fmt: skip
+    deploys = [g["deploy"] for g in groups if g["deploy"] is not None]
+    if deploys:  # what the runs' perception was deployed as (their obs.deploy)
+        unique = [d for i, d in enumerate(deploys) if d not in deploys[:i]]
+        result["deploy"] = unique[0] if len(unique) == 1 else unique
     if perceptions:
-        result["set_perception"] = sorted(set(perceptions))
-    if clr is not None:
-        result["clearance_radius"] = float(clr)
-    if margin:
-        result["depth_margin"] = margin
-        result["depth_side"] = side
-    if leaf != "none":
-        result["collision_leaf"] = leaf
-        if leaf == "readout":
-            result["perceived_radius"] = radius
+        result["perception"] = sorted(set(perceptions))
+    if ev.privileged != "none":
+        result["privileged"] = ev.privileged
+    if ev.collision_leaf != "none":
+        result["collision_leaf"] = ev.collision_leaf
+        result["perceived_radius"] = ev.perceived_radius
     if render_notes:  # render settings taken from the training runs (render_settings)
         result["render_from_run"] = render_notes
     if counts != [None]:
@@ -523,9 +516,9 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             for c in cells
         }  # fmt: skip
     result["per_checkpoint"] = [
-        {k: g[k] for k in ("checkpoint", "train_seed", "num_obstacles", "cell", "label", "summary")}
+        {k: g[k] for k in ("checkpoint", "train_seed", "num_obstacles", "cell", "label", "deploy", "summary")}
         for g in groups
-    ]
+    ]  # fmt: skip
     result["per_trial"] = [{**t, "group": g["label"]} for g in groups for t in g["per_trial"]]
     tag = settings_tag(cfg)
     result["settings"] = tag  # what differed from the experiment's own evaluation ('' if nothing)

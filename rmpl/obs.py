@@ -22,13 +22,17 @@
 
 (the positions a linear readout of z gives, :mod:`rmpl.perception.readout`; not the paper's)
 
-``critic=privileged`` (vision only; an asymmetric critic, Pinto et al. 2018) adds::
+``critic=privileged`` (an asymmetric critic, Pinto et al. 2018; with state, when
+``obstacle_features`` hides part of the state from the actor) adds::
 
     critic_observation = the state observation above with relative=True, same step   (65, ...)
 
 for the critic alone: the simulator knows the obstacles, so the value need not be learnt through
-an imprecise latent; the actor, which is what is deployed, still sees only ``observation``
-(one seed measured, docs/learning.md "Session 4").
+an imprecise latent; the actor, which is what is deployed, still sees only ``observation``.
+
+What is built is decided by :class:`rmpl.settings.ObsSettings` (the run's ``obs.*``) and a
+:class:`rmpl.settings.Reading` (how this env reads the positions: training, the periodic
+evaluation, deployed, or a privileged diagnostic).
 
 ``z`` comes from the frozen beta-VAE encoder transform (:mod:`rmpl.vision.transform`). The
 vectors are concatenated by TorchRL's ``CatTensors`` into the key ``"observation"``.
@@ -51,6 +55,7 @@ from torchrl.envs.transforms import CatTensors, Transform
 from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
 from rmpl.errors import UsageError
 from rmpl.perception.slots import padding_sources, repeat_padding
+from rmpl.settings import ObsSettings, Reading
 
 PROPRIO_KEYS = ["q", "qd", "ee_pos", "ee_vel"]
 
@@ -125,10 +130,6 @@ class RelativeFeatures(Transform):
             (3 * MAX_OBSTACLES,), dtype=torch.float32, device=spec.device
         )
         return spec
-
-
-CRITIC_CHOICES = ("same", "privileged")
-FEATURE_CHOICES = ("full", "position", "clearance")
 
 
 class ObstaclePositionsOnly(Transform):
@@ -222,178 +223,91 @@ class ClearanceFeatures(Transform):
         return spec
 
 
-class ObstacleNoise(Transform):
-    """``obstacles_noisy`` = ``obstacles`` with each present obstacle's position moved by an
-    offset drawn once per episode, ``e_i ~ N(0, sigma^2 I_3)`` (a diagnostic: what a perception
-    error of that size costs a state policy; ``eval.obstacle_noise``). Only the policy's input
-    moves: the env, the teacher and the metrics keep the true ``obstacles``. A per-episode bias,
-    not per-step jitter, because a latent's error is mostly that: the same scene reads the same."""
-
-    def __init__(self, sigma: float, seed: int = 0):
-        super().__init__(in_keys=["obstacles"], out_keys=["obstacles_noisy"])
-        self.sigma = float(sigma)
-        self.gen = torch.Generator().manual_seed(int(seed))
-        self.offset = torch.zeros(MAX_OBSTACLES, 3)
-
-    def _call(self, td: TensorDictBase) -> TensorDictBase:
-        ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES)).clone()
-        ob[..., 1:4] += self.offset.to(ob) * ob[..., :1]  # empty slots stay zero
-        td.set("obstacles_noisy", ob.flatten(-2))
-        return td
-
-    def _reset(self, td, td_reset):
-        self.offset = torch.randn(MAX_OBSTACLES, 3, generator=self.gen) * self.sigma
-        return self._call(td_reset)
-
-    def transform_observation_spec(self, spec: Composite) -> Composite:
-        spec["obstacles_noisy"] = Unbounded(
-            (MAX_OBSTACLES * OBSTACLE_FEATURES,), dtype=torch.float32, device=spec.device
-        )
-        return spec
-
-
 def observation_transforms(
-    kind: str,
-    relative: bool,
-    obstacle_padding: str = "zeros",
-    obstacle_velocity: bool = False,
-    critic: str = "same",
-    out_key: str = "observation",
-    obstacle_noise: float = 0.0,
-    noise_seed: int = 0,
+    obs: ObsSettings,
+    reading: Reading | None = None,
+    *,
     readout=None,
-    readout_truth: bool = False,
-    readout_noise: float = 0.0,
-    obstacle_features: str = "full",
-    actor_latent: bool = True,
-    clearance_radius: float = 0.06,
-    readout_hold: bool = False,
-    readout_padding: str = "zeros",
-    depth_margin: float = 0.0,
-    depth_side: str = "both",
+    seed: int = 0,
+    out_key: str = "observation",
 ) -> list[Transform]:
-    """Transforms that build ``out_key`` (after the encoder, for ``vision``).
+    """Transforms that build ``out_key`` (after the encoder, for ``vision``) for ``obs``.
 
-    ``obstacle_velocity`` (state only): add the obstacles' velocities (9) -- what a policy
-    needs to tell a moving obstacle from a still one. ``critic="privileged"`` with ``vision``
-    also builds ``"critic_observation"`` (module docstring). ``readout`` (vision): a
-    :class:`rmpl.perception.readout.LatentReadout` whose positions and offsets join the observation
-    (``readout_truth``: the simulator's positions in their place, moved per episode by
-    ``readout_noise`` m per axis; a diagnostic, or the training input of
-    ``obs.readout_train=truth``; ``readout_hold`` and ``readout_padding``: the transform's
-    ``hold`` and ``padding``, ``eval.readout=first|truth_repeat|truth_ordered``).
-    ``obstacle_features="clearance"`` (state, or vision with a readout):
-    :class:`ClearanceFeatures` in place of the obstacle slots; with vision it is
-    measured to spheres of ``clearance_radius`` m at the readout's positions
-    (:class:`rmpl.perception.readout.PerceivedObstacles`, key ``"obstacles_seen"``; ``depth_margin``
-    m: each a row of spheres along the camera's ray, a deployment margin; ``depth_side``: the
-    row on both sides of the position or only nearer the camera)."""
-    if obstacle_padding not in ("zeros", "repeat"):
-        raise UsageError(f"obs.obstacle_padding={obstacle_padding!r}; allowed: zeros, repeat")
-    if critic not in CRITIC_CHOICES:
-        raise UsageError(f"obs.critic={critic!r}; allowed: {', '.join(CRITIC_CHOICES)}")
-    if obstacle_noise and (kind != "state" or obstacle_padding != "zeros"):
-        raise UsageError(
-            f"obstacle noise {obstacle_noise} m (obs. or eval.obstacle_noise) needs obs.kind=state with "
-            "obs.obstacle_padding=zeros (it perturbs the privileged obstacle positions)"
-        )
-    if readout is not None and kind != "vision":
+    ``readout`` (vision, exactly when ``obs.readout``): a
+    :class:`rmpl.perception.readout.LatentReadout` (or what reads positions in its place,
+    :class:`rmpl.perception.set_cnn.SetPerception`) whose positions and offsets join the
+    observation, read as ``reading`` says (default: the readout of every image) (:class:`rmpl.perception.readout.LatentReadoutTransform`;
+    ``seed``: its per-episode noise). ``obs.obstacle_features="clearance"``:
+    :class:`ClearanceFeatures` in place of the obstacle slots; with vision measured to spheres of
+    ``obs.clearance_radius`` m at the readout's positions
+    (:class:`rmpl.perception.readout.PerceivedObstacles`, key ``"obstacles_seen"``, each a row
+    along the camera's ray with ``reading.depth_margin``). ``obs.critic="privileged"`` also builds
+    ``"critic_observation"`` (module docstring)."""
+    reading = Reading() if reading is None else reading
+    vision = obs.kind == "vision"
+    if readout is not None and not vision:
         raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
-    if obstacle_features not in FEATURE_CHOICES:
-        raise UsageError(
-            f"obs.obstacle_features={obstacle_features!r}; allowed: {', '.join(FEATURE_CHOICES)}"
+    if (readout is not None) != obs.readout:
+        raise ValueError(
+            f"obs.readout={obs.readout} but a readout was {'' if readout is not None else 'not '}"
+            "given (rmpl.perception.readout.resolve_readout)"
         )
-    if not actor_latent and (kind != "vision" or readout is None):
-        raise UsageError("obs.actor_latent=false needs obs.kind=vision with obs.readout=true")
-    if obstacle_features == "position" and kind != "state":
-        raise UsageError("obs.obstacle_features=position needs obs.kind=state")
-    if obstacle_features == "clearance" and not clearance_radius > 0:
-        raise UsageError(f"obs.clearance_radius={clearance_radius} must be > 0 (metres)")
-    if obstacle_features == "clearance" and kind == "vision" and readout is None:
-        raise UsageError(
-            "obs.obstacle_features=clearance with obs.kind=vision needs obs.readout=true "
-            "(the clearance is measured to the readout's positions)"
-        )
-    if obstacle_features == "clearance" and obstacle_velocity:
-        raise UsageError("obs.obstacle_features=clearance does not carry obs.obstacle_velocity")
-    if kind == "state" and critic == "privileged" and obstacle_features != "full":
-        # the actor reads positions only, the critic the whole state (as for images)
-        own = observation_transforms(
-            kind, relative, obstacle_padding, obstacle_velocity, obstacle_noise=obstacle_noise,
-            noise_seed=noise_seed, obstacle_features=obstacle_features,
-        )  # fmt: skip
-        priv = observation_transforms(
-            "state", True, obstacle_padding, obstacle_velocity, out_key="critic_observation"
-        )
-        return own + priv
-    if kind == "vision" and critic == "privileged":
-        own = observation_transforms(
-            kind, relative, obstacle_padding, obstacle_velocity, readout=readout,
-            readout_truth=readout_truth, readout_noise=readout_noise, noise_seed=noise_seed,
-            actor_latent=actor_latent, obstacle_features=obstacle_features,
-            clearance_radius=clearance_radius, depth_margin=depth_margin, depth_side=depth_side,
-        )  # fmt: skip
-        # the critic's state carries the relative features whatever ``relative`` says (for vision
-        # it has no meaning): they were the better state input (docs/learning.md)
-        priv = observation_transforms(
-            "state", True, obstacle_padding, obstacle_velocity, out_key="critic_observation"
-        )
-        return own + priv
-    if kind == "state":
-        repeat = obstacle_padding == "repeat"
-        ob_key = "obstacles_padded" if repeat else "obstacles"
-        pre: list[Transform] = []
-        if obstacle_noise:
-            pre.append(ObstacleNoise(obstacle_noise, noise_seed))
-            ob_key = "obstacles_noisy"
-        keys = [*PROPRIO_KEYS, "goal_pos", ob_key]
-        if repeat:
-            pre.append(RepeatObstaclePadding(velocities=obstacle_velocity))
-        if obstacle_features == "position":
-            pre.append(ObstaclePositionsOnly(ob_key))
-            keys[keys.index(ob_key)] = ob_key = "obstacles_pos_only"
-        if obstacle_features == "clearance":
-            pre.append(ClearanceFeatures(ob_key))
-            keys[keys.index(ob_key)] = "obstacle_clearance"
-        if relative:
-            pre.append(RelativeFeatures(ob_key))
-            keys += (
-                ["goal_rel"] if obstacle_features == "clearance" else ["goal_rel", "obstacles_rel"]
+    if readout is None and reading != Reading():
+        raise ValueError(f"{reading} needs a readout (obs.readout=true)")
+    if vision:
+        own = _vision_transforms(obs, reading, readout, seed, out_key)
+    else:
+        own = _state_transforms(obs, out_key)
+    if obs.critic == "privileged" and (vision or obs.obstacle_features != "full"):
+        # the actor reads part of the state (or the image), the critic the whole state
+        own += observation_transforms(obs.critic_state(), out_key="critic_observation")
+    return own
+
+
+def _state_transforms(obs: ObsSettings, out_key: str) -> list[Transform]:
+    repeat = obs.obstacle_padding == "repeat"
+    ob_key = "obstacles_padded" if repeat else "obstacles"
+    pre: list[Transform] = []
+    keys = [*PROPRIO_KEYS, "goal_pos", ob_key]
+    if repeat:
+        pre.append(RepeatObstaclePadding(velocities=obs.obstacle_velocity))
+    if obs.obstacle_features == "position":
+        pre.append(ObstaclePositionsOnly(ob_key))
+        keys[keys.index(ob_key)] = ob_key = "obstacles_pos_only"
+    clearance = obs.obstacle_features == "clearance"
+    if clearance:
+        pre.append(ClearanceFeatures(ob_key))
+        keys[keys.index(ob_key)] = "obstacle_clearance"
+    if obs.relative:
+        pre.append(RelativeFeatures(ob_key))
+        keys += ["goal_rel"] if clearance else ["goal_rel", "obstacles_rel"]
+    if obs.obstacle_velocity:
+        keys.append("obstacles_vel_padded" if repeat else "obstacles_vel")
+    return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
+
+
+def _vision_transforms(obs: ObsSettings, reading: Reading, readout, seed: int, out_key: str):
+    keys, pre = [*PROPRIO_KEYS, *(["z"] if obs.actor_latent else [])], []
+    if readout is not None:
+        from rmpl.perception.readout import LatentReadoutTransform, PerceivedObstacles
+
+        pre = [
+            LatentReadoutTransform(
+                readout, truth=reading.truth, noise=reading.noise, seed=seed, hold=reading.hold
             )
-        if obstacle_velocity:
-            keys.append("obstacles_vel_padded" if repeat else "obstacles_vel")
-        return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
-    if kind == "vision":
-        keys, pre = [*PROPRIO_KEYS, *(["z"] if actor_latent else [])], []
-        if readout is not None:
-            from rmpl.perception.readout import LatentReadoutTransform
-
-            pre = [
-                LatentReadoutTransform(
-                    readout,
-                    truth=readout_truth,
-                    noise=readout_noise,
-                    seed=noise_seed,
-                    hold=readout_hold,
-                    padding=readout_padding,
-                )
+        ]
+        if obs.obstacle_features == "clearance":
+            seen = "obstacles_seen"
+            pre += [
+                PerceivedObstacles(
+                    readout.num_slots,
+                    obs.clearance_radius,
+                    out_key=seen,
+                    depth_margin=reading.depth_margin,
+                ),
+                ClearanceFeatures(seen),
             ]
-            if obstacle_features == "clearance":
-                from rmpl.perception.readout import PerceivedObstacles
-
-                seen = "obstacles_seen"
-                pre += [
-                    PerceivedObstacles(
-                        readout.num_slots,
-                        clearance_radius,
-                        out_key=seen,
-                        depth_margin=depth_margin,
-                        depth_side=depth_side,
-                    ),
-                    ClearanceFeatures(seen),
-                ]
-                keys += ["goal_hat", "goal_hat_rel", "obstacle_clearance"]
-            else:
-                keys += list(LatentReadoutTransform.OUT)
-        return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]
-    raise ValueError(f"obs.kind={kind!r}; allowed: state, vision")
+            keys += ["goal_hat", "goal_hat_rel", "obstacle_clearance"]
+        else:
+            keys += list(LatentReadoutTransform.OUT)
+    return [*pre, CatTensors(in_keys=keys, out_key=out_key, del_keys=False)]

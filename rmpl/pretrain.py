@@ -24,7 +24,8 @@ from pathlib import Path
 import torch
 from omegaconf import DictConfig
 
-from rmpl.config import hydra_app, to_container
+from rmpl.config import hydra_app
+from rmpl.settings import RmpSettings, RunSettings, VisionSettings, task_config
 
 
 def position_labels(data, label_weight: float) -> dict:
@@ -59,8 +60,8 @@ def threads_warning(load: float, cpus: int, threads: int) -> str | None:
 
 def pretrain(
     task,
-    rmp: dict,
-    vision: dict,
+    rmp,
+    vision: VisionSettings,
     *,
     out_dir: Path,
     settings: dict,
@@ -68,8 +69,10 @@ def pretrain(
     progress: bool = True,
     seed: int = 0,
 ) -> dict:
-    """Collect or reuse the dataset (``data_dir``; default ``out_dir/dataset``), train, probe,
-    write the checkpoint, figures and ``metrics.json`` into ``out_dir``; returns the metrics."""
+    """Collect or reuse the dataset (``data_dir``; default ``out_dir/dataset``) through the
+    env and the tree ``rmp`` (:class:`rmpl.settings.RmpSettings` or a dict), train with
+    ``vision``, probe, write the checkpoint, figures and ``metrics.json`` into ``out_dir``;
+    returns the metrics. ``settings``: the cache key's settings (:func:`rmpl.vision.cache.vae_settings`)."""
     from rmpl.vision.collect import collect_brownian
     from rmpl.vision.dataset import load_dataset, save_dataset
     from rmpl.vision.figures import reconstruction_grid, traversal_grid
@@ -91,8 +94,8 @@ def pretrain(
             print(f"[rmpl.pretrain] reusing dataset {data_dir} ({data.batch_size[0]} images)")
         else:
             data = collect_brownian(
-                task, rmp=rmp, size=vision["dataset_size"], episode_length=vision["episode_length"],
-                seed=seed, theta=vision["ou_theta"], sigma=vision["ou_sigma"], progress=progress,
+                task, rmp=rmp, size=vision.dataset_size, episode_length=vision.episode_length,
+                seed=seed, theta=vision.ou_theta, sigma=vision.ou_sigma, progress=progress,
             )  # fmt: skip
             tmp = data_dir.with_name(data_dir.name + ".tmp")
             shutil.rmtree(tmp, ignore_errors=True)
@@ -100,20 +103,17 @@ def pretrain(
             os.replace(tmp, data_dir)  # a crash never leaves half a dataset under the final name
             data = load_dataset(data_dir)
     t_collect = time.time() - t0
-    warn = threads_warning(os.getloadavg()[0], os.cpu_count() or 1, vision.get("num_threads", 2))
+    warn = threads_warning(os.getloadavg()[0], os.cpu_count() or 1, vision.num_threads)
     if warn:
         print(warn, flush=True)
     model, hist = train_vae(
-        data["pixels"].contiguous(), latent_dim=vision["latent_dim"], beta_max=vision["beta_max"],
-        anneal_steps=vision["anneal_steps"], epochs=vision["epochs"], batch_size=vision["batch_size"],
-        lr=vision["lr"], seed=seed, progress=progress,
-        recon_weight=vision.get("recon_weight", "none"),
-        weight_scale=float(vision.get("weight_scale", 0.0)),
-        weight_threshold=float(vision.get("weight_threshold", 0.1)),
-        free_bits=float(vision.get("free_bits", 0.0)),
-        num_threads=vision.get("num_threads", 2),
+        data["pixels"].contiguous(), latent_dim=vision.latent_dim, beta_max=vision.beta_max,
+        anneal_steps=vision.anneal_steps, epochs=vision.epochs, batch_size=vision.batch_size,
+        lr=vision.lr, seed=seed, progress=progress, recon_weight=vision.recon_weight or "none",
+        weight_scale=float(vision.weight_scale), weight_threshold=float(vision.weight_threshold),
+        free_bits=float(vision.free_bits), num_threads=vision.num_threads,
         groups=scene_ids(data["goal_pos"]),  # held-out images come from held-out scenes
-        **position_labels(data, float(vision.get("label_weight", 0.0))),
+        **position_labels(data, float(vision.label_weight)),
     )  # fmt: skip
     t_train = time.time() - t0 - t_collect
     metrics = probe_vae(model, data, hist["train_idx"], hist["val_idx"])
@@ -139,7 +139,7 @@ def pretrain(
     return metrics
 
 
-def ensure_vae(task, vision: dict, rmp: dict, *, checkpoint=None, progress: bool = True):
+def ensure_vae(task, vision: VisionSettings, rmp, *, checkpoint=None, progress: bool = True):
     """(VAE in eval mode, info dict) for a vision run: ``checkpoint`` (``obs.vae_checkpoint``)
     when given, else the cached VAE with the run's settings, pretrained into the cache first when
     there is none (:func:`pretrain`; parallel sweep jobs: one pretrains, the others wait)."""
@@ -154,7 +154,7 @@ def ensure_vae(task, vision: dict, rmp: dict, *, checkpoint=None, progress: bool
         vae_settings,
     )
 
-    latent = vision["latent_dim"]
+    latent = vision.latent_dim
     if checkpoint:
         return load_named_vae(checkpoint, task, latent)
     settings = vae_settings(task, vision)
@@ -181,16 +181,17 @@ def ensure_vae(task, vision: dict, rmp: dict, *, checkpoint=None, progress: bool
 
 def pretrain_from_config(cfg: DictConfig, out_dir: Path) -> dict:
     """``rmpl.pretrain``'s task: the VAE for ``cfg``'s env and vision settings, into the cache."""
-    from rmpl.settings import task_config
     from rmpl.vision.cache import cache_dir, dataset_dir, vae_settings
 
-    torch.set_num_threads(int(cfg.vision.get("num_threads", 2)))
-    task = task_config(to_container(cfg.env), pixels=True)
-    vision = to_container(cfg.vision)
-    settings = vae_settings(task, vision, seed=int(cfg.seed))
+    run = RunSettings.from_cfg(cfg)
+    task = task_config(cfg.env, pixels=True)
+    vision = VisionSettings.from_cfg(cfg)
+    rmp = RmpSettings.from_cfg(cfg)
+    torch.set_num_threads(vision.num_threads)
+    settings = vae_settings(task, vision, seed=run.seed)
     return pretrain(
-        task, to_container(cfg.rmp), vision, out_dir=cache_dir(settings), settings=settings,
-        data_dir=dataset_dir(settings), seed=int(cfg.seed), progress=bool(cfg.trainer.progress),
+        task, rmp, vision, out_dir=cache_dir(settings), settings=settings,
+        data_dir=dataset_dir(settings), seed=run.seed, progress=bool(cfg.trainer.progress),
     )  # fmt: skip
 
 

@@ -22,11 +22,11 @@ Shared by the training loop's periodic evaluation and by ``rmpl.eval``. Metrics 
     readout_obstacle_miss_start
                        at the first observation, the mean over the present obstacles of the
                        distance to the nearest slot, min_k ||p_i - p_hat_k|| (m): the set error,
-                       whichever slot holds which obstacle (eval.readout=padded | set_cnn)
+                       whichever slot holds which obstacle (obs.deploy.source=padded | set_cnn)
     readout_obstacle_offset_start
                        at the first observation, per present obstacle, the vector from it to
                        its nearest slot, p_hat_k* - p_i in the world frame (m, [[dx, dy, dz],
-                       ...]): the direction of that miss (rmpl.studies.readout_errors)
+                       ...]): the direction of that miss
 """
 
 from __future__ import annotations

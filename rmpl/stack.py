@@ -5,7 +5,8 @@
                             ->  [RelativeFeatures]
                             ->  CatTensors -> "observation"
 
-Every builder takes explicit arguments; only the entry points read the Hydra config.
+Every builder takes typed settings (:mod:`rmpl.settings`) or explicit arguments; only the
+entry points read the Hydra config.
 """
 
 from __future__ import annotations
@@ -15,6 +16,10 @@ from torchrl.envs import Compose, TransformedEnv
 
 from rmpl.env import TaskConfig, make_env
 from rmpl.obs import observation_transforms
+from rmpl.settings import ObsSettings, Reading, RmpSettings
+
+# the default observation of make_stack: the relative privileged state
+STATE = ObsSettings(kind="state", relative=True)
 
 
 def make_rmpflow(
@@ -76,81 +81,52 @@ def make_rmpflow(
 def make_stack(
     task: TaskConfig,
     *,
-    rmp: dict,
-    obs_kind: str,
-    relative: bool,
+    rmp: RmpSettings | dict,
+    obs: ObsSettings = STATE,
+    reading: Reading | None = None,
     vae=None,
+    readout=None,
+    perceived_radius: float | None = None,
     seed: int = 0,
     device: str | torch.device = "cpu",
-    obstacle_padding: str = "zeros",
-    obstacle_velocity: bool = False,
-    critic: str = "same",
-    obstacle_noise: float = 0.0,
-    readout=None,
-    readout_truth: bool = False,
-    readout_noise: float = 0.0,
-    obstacle_features: str = "full",
-    actor_latent: bool = True,
-    perceived_radius: float | None = None,
-    clearance_radius: float = 0.06,
-    readout_hold: bool = False,
-    readout_padding: str = "zeros",
-    depth_margin: float = 0.0,
-    depth_side: str = "both",
 ) -> TransformedEnv:
     """The env the agent acts in: action = residual in [-1, 1]^7, ``"observation"`` for the actor.
 
-    ``obstacle_padding``: how empty obstacle slots enter a state observation;
-    ``obstacle_velocity``: whether it carries the obstacles' velocities; ``obstacle_features``
-    (state): ``position`` hides the obstacles' size and shape, ``clearance`` (state, or vision
-    with a readout: to spheres of ``clearance_radius`` m at its positions) replaces the slots by
-    the arm's clearance to the obstacle set (:class:`rmpl.obs.ClearanceFeatures`); ``critic="privileged"``
-    (vision): also ``"critic_observation"``, the privileged state for an asymmetric critic;
-    ``obstacle_noise`` (m, state): the policy reads obstacle positions off by a per-episode
-    Gaussian offset (:class:`rmpl.obs.ObstacleNoise`, a diagnostic); ``readout`` (vision): the
-    positions read off z join the observation (``actor_latent=False``: in place of z)
-    (:mod:`rmpl.perception.readout`; ``readout_truth``:
-    the simulator's positions instead, each moved per episode by ``readout_noise`` m per axis;
-    ``readout_hold``, ``readout_padding``: :class:`rmpl.perception.readout.LatentReadoutTransform`'s
-    ``hold`` and ``padding``) (:mod:`rmpl.obs`). ``perceived_radius`` (m; a tree with
-    ``rmp["collision"]`` and a readout): the collision leaf avoids spheres of that radius at the readout's positions
-    (:class:`rmpl.perception.readout.PerceivedObstacles`) instead of the simulator's obstacles;
-    ``depth_margin`` (m) stretches each perceived sphere, the leaf's and the clearance
-    features', along the front camera's ray (a deployment margin; ``eval.depth_margin``), on both
-    sides of the perceived position or (``depth_side="near"``) only towards the camera."""
+    ``rmp``: the tree (:class:`rmpl.settings.RmpSettings`, or a dict of its settings); ``obs``:
+    what the actor and critic read (:class:`rmpl.settings.ObsSettings`; default the relative
+    privileged state), with ``vae`` for ``obs.kind=vision`` and ``readout`` (a
+    :class:`rmpl.perception.readout.LatentReadout`, or a
+    :class:`rmpl.perception.set_cnn.SetPerception`) for ``obs.readout``, read as ``reading``
+    says (:class:`rmpl.settings.Reading`; default the readout of every image;
+    :func:`rmpl.obs.observation_transforms`). ``perceived_radius`` (m; a tree with
+    ``rmp.collision`` and a readout): the collision leaf avoids spheres of that radius at the
+    readout's positions (:class:`rmpl.perception.readout.PerceivedObstacles`, stretched by
+    ``reading.depth_margin``) instead of the simulator's obstacles. ``seed``: the env's scenes
+    and the readout's per-episode noise."""
     from rmpl.rmp.transform import RMPflowTransform
 
-    rmp = dict(rmp)
-    ctrl_cost = rmp.pop("ctrl_cost", 0.05)
+    rmp = RmpSettings.of(rmp)
+    reading = Reading() if reading is None else reading
     base = make_env(task, seed=seed, device="cpu")
     perceived = perceived_radius is not None
-    if perceived and (readout is None or not rmp.get("collision")):
+    if perceived and (readout is None or not rmp.collision):
         raise ValueError("perceived obstacles need a readout and a tree with a collision leaf")
     ob_key = "obstacles_perceived" if perceived else "obstacles"
-    transforms = [RMPflowTransform(make_rmpflow(**rmp), ctrl_cost=ctrl_cost, obstacles_key=ob_key)]
-    if obs_kind == "vision":
+    tree = make_rmpflow(**rmp.tree())
+    transforms = [RMPflowTransform(tree, ctrl_cost=rmp.ctrl_cost, obstacles_key=ob_key)]
+    if obs.kind == "vision":
         if vae is None:
             raise ValueError("obs.kind=vision needs a VAE (see rmpl.vision)")
         from rmpl.vision.transform import VAEEncoderTransform
 
         transforms.append(VAEEncoderTransform(vae, in_key="pixels", out_key="z"))
-    transforms += observation_transforms(
-        obs_kind, relative, obstacle_padding, obstacle_velocity, critic=critic,
-        obstacle_noise=obstacle_noise, noise_seed=seed, readout=readout,
-        readout_truth=readout_truth, readout_noise=readout_noise,
-        obstacle_features=obstacle_features, actor_latent=actor_latent,
-        clearance_radius=clearance_radius, readout_hold=readout_hold,
-        readout_padding=readout_padding, depth_margin=depth_margin, depth_side=depth_side,
-    )  # fmt: skip
+    transforms += observation_transforms(obs, reading, readout=readout, seed=seed)
     if perceived:
         from rmpl.perception.readout import PerceivedObstacles
 
         transforms.append(
             PerceivedObstacles(
-                readout.num_slots,
-                perceived_radius,
-                depth_margin=depth_margin,
-                depth_side=depth_side,
+                readout.num_slots, perceived_radius, depth_margin=reading.depth_margin
             )
         )
     env = TransformedEnv(base, Compose(*transforms))

@@ -45,7 +45,16 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 from rmpl.config import flatten, hydra_app, to_container
 from rmpl.errors import UsageError
 from rmpl.memory import NStep, update_rounds
-from rmpl.settings import check_collector_config, task_config
+from rmpl.settings import (
+    EvalSettings,
+    ObsSettings,
+    Reading,
+    RmpSettings,
+    RunSettings,
+    VisionSettings,
+    check_collector_config,
+    task_config,
+)
 from rmpl.timing import PhaseClock, format_timing
 
 REPLAY_KEYS = [
@@ -90,18 +99,29 @@ def check_train_config(cfg: DictConfig) -> None:
             "algo.update_path=torchrl cannot train obs.critic=privileged (TorchRL's TD3Loss gives "
             "the critic only the actor's observation); use algo.update_path=fast"
         )
-    if cfg.obs.kind not in ("state", "vision"):
-        raise UsageError(f"obs={cfg.obs.kind!r}; allowed: state, vision")
-    if not str(cfg.device).startswith(("cpu", "cuda")):
-        raise UsageError(f"device={cfg.device!r}; allowed: cpu, cuda, cuda:N")
-    if str(cfg.device).startswith("cuda") and not torch.cuda.is_available():
-        raise UsageError(
-            f"device={cfg.device} but no CUDA device is available here; use device=cpu"
-        )
+    run_settings(cfg)
     check_collector_config(cfg)
     per_beta_schedule(a)
-    readout_training_source(cfg.obs)
-    training_obstacle_noise(cfg.obs)
+
+
+def run_settings(cfg: DictConfig) -> dict:
+    """The typed settings of a training run (:mod:`rmpl.settings`), each checked: ``run``,
+    ``obs``, ``rmp``, ``eval`` (its periodic evaluations: the validation scenes) and, for
+    images, ``vision``."""
+    run = RunSettings.from_cfg(cfg)
+    if run.device.startswith("cuda") and not torch.cuda.is_available():
+        raise UsageError(
+            f"device={run.device} but no CUDA device is available here; use device=cpu"
+        )
+    obs = ObsSettings.from_cfg(cfg)
+    ev = EvalSettings.from_cfg(cfg)
+    if ev.scenes == "test":
+        raise UsageError(
+            "eval.scenes=test gives a run's final number only (python -m rmpl.eval); the "
+            "periodic evaluations of training use the validation scenes (docs/protocol.md)"
+        )
+    vision = VisionSettings.from_cfg(cfg) if obs.kind == "vision" else None
+    return {"run": run, "obs": obs, "rmp": RmpSettings.from_cfg(cfg), "eval": ev, "vision": vision}
 
 
 def per_beta_schedule(a: DictConfig) -> tuple[float, float, int] | None:
@@ -124,37 +144,6 @@ def per_beta_schedule(a: DictConfig) -> tuple[float, float, int] | None:
     if not isinstance(n, int) or isinstance(n, bool) or n <= 0:
         raise UsageError(f"algo.beta_anneal_steps={n!r} must be a positive integer")
     return float(b0), float(b1), n
-
-
-def training_obstacle_noise(obs: DictConfig) -> float:
-    """``obs.obstacle_noise`` (m, state only), checked: while it trains, the actor reads each
-    obstacle's position moved by a per-episode offset ``e ~ N(0, s^2 I_3)``
-    (:class:`rmpl.obs.ObstacleNoise`; the state analogue of ``obs.readout_noise``). The critic
-    (``obs.critic=privileged``), the env and the periodic evaluations keep the exact positions;
-    ``eval.obstacle_noise`` sets the evaluation's own."""
-    noise = obs.get("obstacle_noise", 0.0)
-    if not isinstance(noise, float | int) or isinstance(noise, bool) or noise < 0:
-        raise UsageError(f"obs.obstacle_noise={noise!r} must be a non-negative number (metres)")
-    if noise and obs.kind != "state":
-        raise UsageError(f"obs.obstacle_noise={noise} needs obs=state (images: obs.readout_noise)")
-    return float(noise)
-
-
-def readout_training_source(obs: DictConfig) -> tuple[str, float]:
-    """(``obs.readout_train``, ``obs.readout_noise``), checked: where the actor's readout
-    positions come from while it trains (``latent``: the readout of z, as when deployed;
-    ``truth``: the simulator's, moved per episode by ``readout_noise`` m per axis). Evaluation
-    always uses the readout (``eval.readout`` for the truth diagnostic)."""
-    src, noise = str(obs.get("readout_train", "latent")), obs.get("readout_noise", 0.0)
-    if src not in ("latent", "truth"):
-        raise UsageError(f"obs.readout_train={src!r}; allowed: latent, truth")
-    if src == "truth" and not obs.get("readout", False):
-        raise UsageError("obs.readout_train=truth needs obs.readout=true")
-    if not isinstance(noise, float | int) or isinstance(noise, bool) or noise < 0:
-        raise UsageError(f"obs.readout_noise={noise!r} must be a non-negative number (metres)")
-    if noise and src != "truth":
-        raise UsageError(f"obs.readout_noise={noise} needs obs.readout_train=truth")
-    return src, float(noise)
 
 
 # --------------------------------------------------------------------------- checkpoints
@@ -265,17 +254,15 @@ def rng_state(env) -> dict:
         "numpy": np.random.get_state(),
         "python": random.getstate(),
         "env": base_env_of(env).composer_env.random_state.get_state(),
-        # per-episode offsets of obs.readout_noise and obs.obstacle_noise (their own generators)
+        # per-episode offsets of obs.readout_noise (their own generators)
         "noise": [(t.gen.get_state(), t.offset.clone()) for t in _noise_transforms(env)],
     }
 
 
 def _noise_transforms(env) -> list:
-    from rmpl.obs import ObstacleNoise
     from rmpl.perception.readout import LatentReadoutTransform
 
-    kinds = (LatentReadoutTransform, ObstacleNoise)
-    return [t for t in getattr(env, "transform", []) if isinstance(t, kinds)]
+    return [t for t in getattr(env, "transform", []) if isinstance(t, LatentReadoutTransform)]
 
 
 def set_rng_state(env, s: dict) -> None:
@@ -331,25 +318,24 @@ class Trainer:
         from rmpl.td3_fast import FastTD3Updater
 
         self.cfg, self.run_dir = cfg, run_dir
-        torch.manual_seed(cfg.seed)
-        np.random.seed(cfg.seed)
-        random.seed(cfg.seed)
-        env_cfg = to_container(cfg.env)
-        vision = cfg.obs.kind == "vision"
-        self.task = task_config(env_cfg, pixels=vision)
+        st = run_settings(cfg)  # decoded once; what the builders below take
+        self.obs, self.rmp, seed = st["obs"], st["rmp"], st["run"].seed
+        self.eval_seed = st["eval"].first_scene  # the periodic evaluations' scenes
+        torch.manual_seed(seed)
+        np.random.seed(seed)
+        random.seed(seed)
+        vision = self.obs.kind == "vision"
+        self.task = task_config(cfg.env, pixels=vision)
         self.vae, self.vae_info = (None, None)
         if vision:
             from rmpl.pretrain import ensure_vae
 
             self.vae, self.vae_info = ensure_vae(
-                self.task, to_container(cfg.vision), to_container(cfg.rmp),
-                checkpoint=cfg.obs.get("vae_checkpoint"), progress=bool(cfg.trainer.progress),
+                self.task, st["vision"], self.rmp, checkpoint=self.obs.vae_checkpoint,
+                progress=bool(cfg.trainer.progress),
             )  # fmt: skip
         self.readout = None
-        readout_train, readout_noise = readout_training_source(cfg.obs)
-        if bool(cfg.obs.get("readout", False)):
-            if not vision:
-                raise UsageError("obs.readout=true needs obs.kind=vision (it reads the latent z)")
+        if self.obs.readout:
             from rmpl.perception.readout import readout_counts, resolve_readout
 
             counts = readout_counts(self.task.num_obstacles, self.task.min_obstacles)
@@ -358,31 +344,16 @@ class Trainer:
             )
         if vision:
             (run_dir / "vae.json").write_text(json.dumps(self.vae_info, indent=2))
-        rmp = to_container(cfg.rmp)
-        # what every env of this run is built from (also the batched envs of rmpl.parallel)
+        # what every env of this run is built from (also the batched envs of rmpl.parallel):
+        # the actor trains on obs.readout_train (obs.training())
         self.stack_kw = dict(
-            rmp=rmp,
-            obs_kind=cfg.obs.kind,
-            relative=cfg.obs.relative,
-            obstacle_padding=cfg.obs.get("obstacle_padding", "zeros"),
-            obstacle_velocity=bool(cfg.obs.get("obstacle_velocity", False)),
-            critic=cfg.obs.get("critic", "same"),
-            obstacle_features=cfg.obs.get("obstacle_features", "full"),
-            clearance_radius=float(cfg.obs.get("clearance_radius", 0.06)),
-            actor_latent=bool(cfg.obs.get("actor_latent", True)),
-            vae=self.vae,
+            rmp=self.rmp, obs=self.obs, reading=self.obs.training(), vae=self.vae,
             readout=self.readout,
-            # obs.readout_train=truth: the actor trains on the simulator's positions (plus a
-            # per-episode offset of readout_noise m) and is evaluated on the readout's
-            readout_truth=readout_train == "truth",
-            readout_noise=readout_noise,
-            obstacle_noise=training_obstacle_noise(cfg.obs),
-        )
-        kw = dict(self.stack_kw, device=cfg.device)
-        self.env = make_stack(self.task, seed=cfg.seed, **kw)
-        # deployed as it will be: the readout of z, exact state positions
-        eval_kw = dict(kw, readout_truth=False, readout_noise=0.0, obstacle_noise=0.0)
-        self.eval_env = make_stack(self.task, seed=cfg.eval.seed, **eval_kw)
+        )  # fmt: skip
+        self.env = make_stack(self.task, seed=seed, device=cfg.device, **self.stack_kw)
+        # the periodic evaluations read the readout of every image (obs.deploy is rmpl.eval's)
+        eval_kw = dict(self.stack_kw, reading=Reading())
+        self.eval_env = make_stack(self.task, seed=self.eval_seed, device=cfg.device, **eval_kw)
         obs_spec = self.env.observation_spec["observation"]
         act_spec = self.env.action_spec
         a = cfg.algo
@@ -587,7 +558,7 @@ class Trainer:
         """Deterministic actor on the fixed scenes ``eval.seed + i``; the first one is recorded."""
         from rmpl.rollout import run_episode, summarize
 
-        n, seed0 = self.cfg.trainer.eval_episodes, self.cfg.eval.seed
+        n, seed0 = self.cfg.trainer.eval_episodes, self.eval_seed
         trials = []
         for i in range(n):
             rec = None

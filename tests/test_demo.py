@@ -70,7 +70,7 @@ def test_demonstrator_avoids_where_the_baseline_collides():
     task = TaskConfig(
         num_obstacles=1, obstacle_shapes=("cuboid", "sphere", "cylinder"), pixels=False
     )
-    env = make_stack(task, rmp=RMP, obs_kind="state", relative=True, seed=0)
+    env = make_stack(task, rmp=RMP, seed=0)
 
     def zero(td):
         td["action"] = torch.zeros(7)
@@ -89,7 +89,7 @@ def test_vanilla_learning_demonstrator_reaches_the_goal_without_a_baseline():
     task = TaskConfig(
         num_obstacles=1, obstacle_shapes=("cuboid", "sphere", "cylinder"), pixels=False
     )
-    env = make_stack(task, rmp=vl, obs_kind="state", relative=True, seed=0)
+    env = make_stack(task, rmp=vl, seed=0)
     demo = OracleResidual(vl)
     assert demo.oracle.baseline and not demo.learner.baseline
     r = run_episode(env, demo, 1_000_002, geometry=False)

@@ -312,15 +312,19 @@ def test_obstacle_velocities_are_the_observed_displacement_per_step(motion):
 
 
 def test_the_dynamic_experiment_observes_velocities_and_pads_them_with_their_obstacle():
+    from dataclasses import replace
+
     from rmpl.obs import RepeatObstaclePadding
+    from rmpl.settings import ObsSettings
     from rmpl.stack import make_stack
 
     task = TaskConfig(num_obstacles=1, pixels=False, obstacle_motion="linear",
                       obstacle_speed=(0.05, 0.05))  # fmt: skip
-    kw = dict(rmp={"baseline": True}, obs_kind="state", relative=True, seed=2)
+    kw = dict(rmp={"baseline": True}, seed=2)
     plain = make_stack(task, **kw)
-    with_v = make_stack(task, obstacle_velocity=True, **kw)
-    both = make_stack(task, obstacle_velocity=True, obstacle_padding="repeat", **kw)
+    vel = ObsSettings(kind="state", relative=True, obstacle_velocity=True)
+    with_v = make_stack(task, obs=vel, **kw)
+    both = make_stack(task, obs=replace(vel, obstacle_padding="repeat"), **kw)
     dims = [e.observation_spec["observation"].shape[-1] for e in (plain, with_v, both)]
     assert dims[1] == dims[2] == dims[0] + 9
     td = both.reset()

@@ -1,6 +1,7 @@
 """rmpl.eval end to end on a short real training run."""
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -9,7 +10,7 @@ from pathlib import Path
 import pytest
 from smoke import compose_cfg, tiny_run
 
-from rmpl.config import UsageError
+from rmpl.errors import UsageError
 from rmpl.eval import grid_cell, run_eval, settings_tag
 from rmpl.train import train
 
@@ -17,8 +18,15 @@ ROOT = Path(__file__).resolve().parent.parent
 TRAIN = tiny_run(120, horizon=30, checkpoint_every=None)
 
 
-def _cfg(*extra, experiment="rpl_single_paper_state"):
+def _cfg(*extra, experiment="rpl_single"):
+    """A training config: the paper's recipe on privileged state (fast, no teacher)."""
     return compose_cfg(*extra, experiment=experiment)
+
+
+def _ecfg(*extra, experiment="rpl_single"):
+    """An evaluation config: the experiment's own settings (its default recipe, perception and
+    obs) plus ``extra``; what a run is evaluated with comes from the run."""
+    return compose_cfg(*extra, experiment=experiment, recipe="teacher", obs="vision")
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +37,7 @@ def trained(tmp_path_factory):
 
 
 def test_eval_of_a_trained_run_writes_a_consistent_eval_json(trained, tmp_path):
-    cfg = _cfg("debug=smoke", "eval.trials=3", "env.horizon=30", f"run={trained}")
+    cfg = _ecfg("debug=smoke", "eval.trials=3", "env.horizon=30", f"run={trained}")
     res = run_eval(cfg, tmp_path / "a")
     data = json.loads((tmp_path / "a" / "eval.json").read_text())
     assert data["trials"] == 3 == len(data["per_trial"])
@@ -57,7 +65,7 @@ def test_eval_of_a_trained_run_writes_a_consistent_eval_json(trained, tmp_path):
 
 
 def test_floors_and_obstacle_counts(tmp_path):
-    cfg = _cfg(
+    cfg = _ecfg(
         "debug=smoke",
         "eval.trials=2",
         "env.horizon=30",
@@ -74,29 +82,59 @@ def test_floors_and_obstacle_counts(tmp_path):
 
 def test_missing_or_truncated_checkpoint_is_a_clear_error(trained, tmp_path):
     with pytest.raises(UsageError, match="does not exist"):
-        run_eval(_cfg("checkpoint=/nonexistent/ckpt.pt"), tmp_path)
+        run_eval(_ecfg("checkpoint=/nonexistent/ckpt.pt"), tmp_path)
     bad = tmp_path / "trunc.pt"
     bad.write_bytes((trained / "checkpoint.pt").read_bytes()[:1000])
     with pytest.raises(UsageError, match="corrupt or truncated"):
-        run_eval(_cfg(f"checkpoint={bad}"), tmp_path)
+        run_eval(_ecfg(f"checkpoint={bad}"), tmp_path)
 
 
-def test_obstacle_noise_is_recorded_and_a_negative_one_refused(trained, tmp_path):
-    small = ("debug=smoke", "eval.trials=2", "env.horizon=30", f"run={trained}")
-    res = run_eval(_cfg(*small, "eval.obstacle_noise=0.03"), tmp_path / "a")
-    assert res["obstacle_noise"] == 0.03
-    assert "obstacle_noise" not in run_eval(_cfg(*small), tmp_path / "b")
-    with pytest.raises(UsageError, match="eval.obstacle_noise"):
-        run_eval(_cfg(*small, "eval.obstacle_noise=-0.1"), tmp_path / "c")
-
-
-def test_readout_truth_needs_a_readout_policy_and_a_known_source(trained, tmp_path):
+def test_privileged_diagnostics_need_a_perception_and_a_known_value(trained, tmp_path):
     small = ("debug=smoke", "eval.trials=1", "env.horizon=30", f"run={trained}")
-    with pytest.raises(UsageError, match="eval.readout=truth needs a policy trained with"):
-        run_eval(_cfg(*small, "eval.readout=truth"), tmp_path / "a")
-    with pytest.raises(UsageError, match="eval.readout='pixels'; allowed: latent, truth"):
-        run_eval(_cfg(*small, "eval.readout=pixels"), tmp_path / "b")
-    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+    with pytest.raises(UsageError, match="eval.privileged=positions needs policies trained with"):
+        run_eval(_ecfg(*small, "eval.privileged=positions"), tmp_path / "a")
+    with pytest.raises(
+        UsageError, match="eval.privileged='pixels'; allowed: none, positions, leaf"
+    ):
+        run_eval(_ecfg(*small, "eval.privileged=pixels"), tmp_path / "b")
+    with pytest.raises(UsageError, match="eval.collision_leaf=perceived needs policies trained"):
+        run_eval(_ecfg(*small, "eval.collision_leaf=perceived"), tmp_path / "c")
+    with pytest.raises(UsageError, match="the tree has one collision leaf"):
+        run_eval(_ecfg(*small, "eval.privileged=leaf", "eval.collision_leaf=perceived"), tmp_path)
+    assert not any((tmp_path / d).exists() for d in "abc")
+
+
+def test_a_run_from_before_the_change_is_loaded_or_refused_in_one_line(trained, tmp_path):
+    """A stored config without obs.deploy (or with a retired setting at its off value) loads as
+    it was; one trained with a setting this version no longer has, or an unknown one, is
+    refused with one line naming it."""
+    import torch
+
+    from rmpl.train import load_checkpoint
+
+    small = ("debug=smoke", "eval.trials=1", "env.horizon=30")
+
+    def copy(name, **obs):
+        d = tmp_path / name
+        shutil.copytree(trained, d, ignore=shutil.ignore_patterns("eval_*.json"))
+        state = load_checkpoint(d / "checkpoint.pt")
+        state["config"]["obs"].pop("deploy", None)
+        state["config"]["obs"].update(obs)
+        torch.save(state, d / "checkpoint.pt")
+        return d
+
+    ok = run_eval(_ecfg(*small, f"run={copy('old', obstacle_noise=0.0)}"), tmp_path / "e_old")
+    assert ok["trials"] == 1 and "deploy" not in ok  # a state run has no deployment
+    for name, obs, msg in (
+        ("noisy", {"obstacle_noise": 0.05}, "trained with obs.obstacle_noise, which this version"),
+        ("future", {"foo": 1}, "obs.foo is not a setting; known:"),
+        ("bad", {"obstacle_padding": "mean"}, "obs.obstacle_padding='mean'; allowed: zeros"),
+    ):
+        d = copy(name, **obs)
+        with pytest.raises(UsageError, match=re.escape(msg)) as e:
+            run_eval(_ecfg(*small, f"run={d}"), tmp_path / f"e_{name}")
+        err = str(e.value)
+        assert err.startswith(f"checkpoint={d / 'checkpoint.pt'}: ") and "\n" not in err
 
 
 def test_no_run_names_the_training_command(tmp_path):
@@ -120,11 +158,11 @@ def test_grid_cell_drops_only_the_seed():
 
 def test_sweep_cells_are_aggregated_separately(trained, tmp_path, monkeypatch):
     # a sweep of two cells: the default (seeds 0, 1) and action_scale=2 (seed 0)
-    root = tmp_path / "sweeps" / "rpl_single_paper_state"
+    root = tmp_path / "sweeps" / "rpl_single"
     for name in ("seed=0", "seed=1", "rmp.action_scale=2,seed=0"):
         shutil.copytree(trained, root / name)
     monkeypatch.chdir(tmp_path)
-    res = run_eval(_cfg("debug=smoke", "eval.trials=2", "env.horizon=30"), tmp_path / "e")
+    res = run_eval(_ecfg("debug=smoke", "eval.trials=2", "env.horizon=30"), tmp_path / "e")
     assert res["trials"] == 6
     cells = res["by_cell"]
     assert set(cells) == {"default", "rmp.action_scale=2"}
@@ -136,26 +174,35 @@ def test_sweep_cells_are_aggregated_separately(trained, tmp_path, monkeypatch):
 def test_a_diagnostic_evaluation_keeps_the_canonical_copy(trained, tmp_path):
     """The copy beside the checkpoint is ``eval_NAME.json`` only for the experiment's own
     evaluation settings; any other setting gets a file of its own."""
-    plain = _cfg(f"run={trained}")
+    plain = _ecfg(f"run={trained}")
     assert settings_tag(plain) == ""
-    assert settings_tag(_cfg("eval.trials=50", f"run={trained}")) == ""  # the default, typed
+    assert settings_tag(_ecfg("eval.trials=50", f"run={trained}")) == ""  # the default, typed
     canonical = trained / f"eval_{plain.name}.json"
     canonical.write_text('{"sentinel": 1}')
-    noisy = _cfg("eval.trials=2", "eval.obstacle_noise=0.05", "env.horizon=20", f"run={trained}")
-    run_eval(noisy, tmp_path / "n")
+    leaf = _ecfg("eval.trials=2", "eval.privileged=leaf", "env.horizon=20", f"run={trained}")
+    run_eval(leaf, tmp_path / "n")
     assert canonical.read_text() == '{"sentinel": 1}'
-    diag = trained / f"eval_{plain.name},env.horizon=20,eval.obstacle_noise=0.05,eval.trials=2.json"
-    assert json.loads(diag.read_text())["obstacle_noise"] == 0.05
+    diag = trained / f"eval_{plain.name},env.horizon=20,eval.privileged=leaf,eval.trials=2.json"
+    assert json.loads(diag.read_text())["privileged"] == "leaf"
     # another checkpoint of the run (best.pt), even at the experiment's own settings, never
     # replaces the final checkpoint's canonical copy
     other = trained / "other.pt"
     shutil.copy(trained / "checkpoint.pt", other)
-    res = run_eval(_cfg("eval.trials=2", "env.horizon=20", f"checkpoint={other}"), tmp_path / "o")
+    res = run_eval(_ecfg("eval.trials=2", "env.horizon=20", f"checkpoint={other}"), tmp_path / "o")
     assert canonical.read_text() == '{"sentinel": 1}'
     mine = trained / f"eval_{plain.name},env.horizon=20,eval.trials=2,checkpoint=other.json"
     assert json.loads(mine.read_text())["per_trial"] == res["per_trial"]
     other.unlink()
     mine.unlink()
+
+
+def test_a_privileged_diagnostic_is_tagged_even_when_its_experiment_sets_it(monkeypatch):
+    import rmpl.eval as ev
+
+    cfg = _ecfg("eval.privileged=leaf")
+    monkeypatch.setattr(ev, "_experiment_defaults", lambda name: cfg)  # the experiment's own
+    assert ev.settings_tag(cfg) == "eval.privileged=leaf"
+    assert ev.settings_tag(_ecfg()) != ""  # (against the same defaults: it differs there too)
 
 
 def test_eval_output_directories_name_the_run(tmp_path, monkeypatch):
@@ -175,13 +222,13 @@ def test_cli_evaluates_a_run_whose_path_has_commas_and_equals(trained, tmp_path)
     run = tmp_path / "train" / "debug=smoke,seed=0"
     shutil.copytree(trained, run, ignore=shutil.ignore_patterns("eval_*.json"))
     p = subprocess.run(
-        [sys.executable, "-m", "rmpl.eval", "experiment=rpl_single_paper_state", f"run={run}",
+        [sys.executable, "-m", "rmpl.eval", "experiment=rpl_single", f"run={run}",
          "debug=smoke", "eval.trials=1", "env.horizon=20", f"hydra.run.dir={tmp_path}/ev"],
         cwd=ROOT, capture_output=True, text=True, timeout=300,
     )  # fmt: skip
     assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
     assert json.loads((tmp_path / "ev" / "eval.json").read_text())["trials"] == 1
-    assert list(run.glob("eval_rpl_single_paper_state,*.json"))
+    assert list(run.glob("eval_rpl_single,*.json"))
 
 
 def test_a_long_settings_list_names_the_copy_by_its_digest(trained, tmp_path, monkeypatch):
@@ -191,7 +238,7 @@ def test_a_long_settings_list_names_the_copy_by_its_digest(trained, tmp_path, mo
 
     long_tag = ",".join(f"env.k{i}={i}" for i in range(40))
     monkeypatch.setattr(ev, "settings_tag", lambda cfg: long_tag)
-    cfg = _cfg("debug=smoke", "eval.trials=1", "env.horizon=20", f"run={trained}")
+    cfg = _ecfg("debug=smoke", "eval.trials=1", "env.horizon=20", f"run={trained}")
     ev.run_eval(cfg, tmp_path / "l")
     digest = hashlib.sha1(long_tag.encode()).hexdigest()[:12]
     copy = trained / f"eval_{cfg.name},settings={digest}.json"
@@ -234,13 +281,16 @@ def test_an_image_policy_is_evaluated_on_the_images_it_was_trained_on(tmp_path):
     common = ("debug=smoke", "env.horizon=12", f"obs.vae_checkpoint={vae}")
     run = tmp_path / "run"
     train(
-        _cfg(*TRAIN, *common, "trainer.total_steps=30", "trainer.warmup_steps=20",
-             "trainer.demo_steps=0", "env.shadows=true", experiment="rpl_single"),
+        compose_cfg(*TRAIN, *common, "trainer.total_steps=30", "trainer.warmup_steps=20",
+                    "trainer.demo_steps=0", "env.shadows=true", experiment="rpl_single",
+                    obs="vision"),
         run,
     )  # fmt: skip
     ev = ("eval.trials=2", f"run={run}", *common)
-    plain = run_eval(_cfg(*ev, experiment="rpl_single"), tmp_path / "plain")
-    asked = run_eval(_cfg(*ev, "env.shadows=true", experiment="rpl_single"), tmp_path / "asked")
+    # the paper's recipe and perception (no shadows) for the evaluation's own env
+    image = dict(experiment="rpl_single", obs="vision")
+    plain = run_eval(compose_cfg(*ev, **image), tmp_path / "plain")
+    asked = run_eval(compose_cfg(*ev, "env.shadows=true", **image), tmp_path / "asked")
     strip = lambda r: [(t["outcome"], t["final_dist"]) for t in r["per_trial"]]  # noqa: E731
     assert strip(plain) == strip(asked)
     note = "env.shadows=true (the training run's, not false)"

@@ -1,16 +1,20 @@
-"""Policy observations (rmpl.obs): obstacle-slot padding."""
+"""Policy observations (rmpl.obs) from typed settings (rmpl.settings.ObsSettings)."""
 
 import numpy as np
 import pytest
 import torch
 from torchrl.envs.utils import check_env_specs
 
-from rmpl.config import UsageError
 from rmpl.env import TaskConfig
 from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
-from rmpl.obs import observation_transforms
+from rmpl.errors import UsageError
 from rmpl.perception.slots import repeat_padding
+from rmpl.settings import ObsSettings
 from rmpl.stack import make_stack
+
+
+def _state(**kw):
+    return ObsSettings(kind="state", relative=True, **kw)
 
 
 def _slots(*rows):
@@ -45,8 +49,7 @@ def test_repeat_padding_fills_empty_slots_with_present_ones():
 
 def test_padded_observation_on_the_real_env_leaves_the_env_state_alone():
     task = TaskConfig(num_obstacles=1, pixels=False)
-    env = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True,
-                     obstacle_padding="repeat", seed=3)  # fmt: skip
+    env = make_stack(task, rmp={"baseline": True}, obs=_state(obstacle_padding="repeat"), seed=3)
     check_env_specs(env)
     td = env.reset()
     raw = td["obstacles"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
@@ -54,7 +57,7 @@ def test_padded_observation_on_the_real_env_leaves_the_env_state_alone():
     padded = td["obstacles_padded"].view(MAX_OBSTACLES, OBSTACLE_FEATURES)
     assert bool((padded[:, 0] > 0.5).all()) and torch.equal(padded[1], padded[0])
     # the policy's observation carries the padded slots, and the relative vectors follow them
-    plain = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, seed=3)
+    plain = make_stack(task, rmp={"baseline": True}, obs=_state(), seed=3)
     td0 = plain.reset()
     assert td["observation"].shape == td0["observation"].shape
     rel = td["obstacles_rel"].view(MAX_OBSTACLES, 3)
@@ -64,7 +67,7 @@ def test_padded_observation_on_the_real_env_leaves_the_env_state_alone():
 
 def test_unknown_padding_is_a_usage_error():
     with pytest.raises(UsageError, match="obs.obstacle_padding"):
-        observation_transforms("state", True, "mean")
+        _state(obstacle_padding="mean")
 
 
 def test_privileged_critic_observation_is_the_state_observation_of_the_same_step():
@@ -75,11 +78,11 @@ def test_privileged_critic_observation_is_the_state_observation_of_the_same_step
     torch.manual_seed(0)
     vae = BetaVAE(64, 4).eval()
     kw = dict(rmp={"baseline": True}, seed=5)
-    asym = make_stack(TaskConfig(num_obstacles=2), obs_kind="vision", relative=False, vae=vae,
-                      critic="privileged", **kw)  # fmt: skip
-    same = make_stack(TaskConfig(num_obstacles=2), obs_kind="vision", relative=False, vae=vae, **kw)
-    state = make_stack(TaskConfig(num_obstacles=2, pixels=False), obs_kind="state", relative=True,
-                       **kw)  # fmt: skip
+    image = ObsSettings(kind="vision")
+    asym = make_stack(TaskConfig(num_obstacles=2), obs=ObsSettings(kind="vision", critic="privileged"),
+                      vae=vae, **kw)  # fmt: skip
+    same = make_stack(TaskConfig(num_obstacles=2), obs=image, vae=vae, **kw)
+    state = make_stack(TaskConfig(num_obstacles=2, pixels=False), obs=_state(), **kw)
     assert "critic_observation" not in same.observation_spec.keys()
     assert asym.observation_spec["critic_observation"] == state.observation_spec["observation"]
     ta, ts, t0 = asym.reset(), state.reset(), same.reset()
@@ -93,16 +96,16 @@ def test_privileged_critic_observation_is_the_state_observation_of_the_same_step
         t0 = same.step(t0.set("action", act))["next"]
     check_env_specs(asym)  # after the comparison: it draws scenes from the env's RNG
     with pytest.raises(UsageError, match="obs.critic"):
-        observation_transforms("vision", False, critic="oracle")
+        ObsSettings(kind="vision", critic="oracle")
 
 
 def test_positions_only_hides_size_and_shape_from_the_actor_and_not_from_the_critic():
     """obs.obstacle_features=position: the actor's observation is the full one with every
     slot's half extents and shape one-hot at 0; critic=privileged keeps the full state."""
     task = TaskConfig(num_obstacles=2, pixels=False)
-    kw = dict(rmp={"baseline": True}, obs_kind="state", relative=True, seed=4)
-    full = make_stack(task, **kw)
-    pos = make_stack(task, obstacle_features="position", critic="privileged", **kw)
+    kw = dict(rmp={"baseline": True}, seed=4)
+    full = make_stack(task, obs=_state(), **kw)
+    pos = make_stack(task, obs=_state(obstacle_features="position", critic="privileged"), **kw)
     tf, tp = full.reset(), pos.reset()
     assert tp["observation"].shape == tf["observation"].shape
     assert torch.equal(tp["critic_observation"], tf["observation"])
@@ -118,41 +121,16 @@ def test_positions_only_hides_size_and_shape_from_the_actor_and_not_from_the_cri
     # without privileged, the critic reads the actor's observation (no critic key)
     assert (
         "critic_observation"
-        not in make_stack(task, obstacle_features="position", **kw).observation_spec.keys()
+        not in make_stack(
+            task, obs=_state(obstacle_features="position"), **kw
+        ).observation_spec.keys()
     )
     with pytest.raises(
         UsageError, match="obs.obstacle_features=.size.; allowed: full, position, clearance"
     ):
-        observation_transforms("state", True, obstacle_features="size")
+        _state(obstacle_features="size")
     with pytest.raises(UsageError, match="obs.obstacle_features=position needs obs.kind=state"):
-        observation_transforms("vision", False, obstacle_features="position")
-
-
-def test_obstacle_noise_is_one_offset_per_episode_on_present_obstacles_only():
-    """eval.obstacle_noise: the policy's obstacle positions move by e ~ N(0, s^2 I) drawn at each
-    reset; within an episode e is constant; the env's own obstacles never move."""
-    task = TaskConfig(num_obstacles=1, pixels=False)
-    env = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, seed=3,
-                     obstacle_noise=0.05)  # fmt: skip
-    plain = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, seed=3)
-    offsets = []
-    for _ in range(40):
-        td, t0 = env.reset(), plain.reset()
-        assert torch.equal(td["obstacles"], t0["obstacles"])  # the same scene, untouched
-        d = (td["obstacles_noisy"] - td["obstacles"]).view(MAX_OBSTACLES, OBSTACLE_FEATURES)
-        assert torch.all(d[1:] == 0) and torch.all(d[0, 4:] == 0) and torch.all(d[0, :1] == 0)
-        off = d[0, 1:4].clone()
-        td["action"] = torch.zeros(7)
-        nxt = env.step(td)["next"]
-        d2 = (nxt["obstacles_noisy"] - nxt["obstacles"]).view(MAX_OBSTACLES, OBSTACLE_FEATURES)
-        torch.testing.assert_close(d2[0, 1:4], off)  # constant within the episode
-        rel = nxt["obstacles_rel"].view(MAX_OBSTACLES, 3)[0]
-        torch.testing.assert_close(rel, nxt["obstacles_noisy"][1:4] - nxt["ee_pos"])
-        offsets.append(off)
-    std = torch.stack(offsets).std().item()
-    assert 0.035 < std < 0.065, std  # 120 draws of N(0, 0.05^2)
-    with pytest.raises(UsageError, match="eval.obstacle_noise"):
-        observation_transforms("state", True, "repeat", obstacle_noise=0.02)
+        ObsSettings(kind="vision", obstacle_features="position")
 
 
 def test_a_state_run_with_positions_only_trains_its_critic_on_the_whole_state(tmp_path):
@@ -161,7 +139,7 @@ def test_a_state_run_with_positions_only_trains_its_critic_on_the_whole_state(tm
     from rmpl.train import Trainer
 
     cfg = compose_cfg(*tiny_run(30), "obs.obstacle_features=position", "obs.critic=privileged",
-                      experiment="rpl_single_state")  # fmt: skip
+                      experiment="rpl_single", recipe="teacher")  # fmt: skip
     tr = Trainer(cfg, tmp_path)
     assert tr.critic_key == "critic_observation"
     td = tr.env.reset()
@@ -232,9 +210,10 @@ def test_clearance_observation_is_the_same_under_either_padding():
     """The actor's clearance observation does not depend on how empty slots are padded (it reads
     the set); the privileged critic keeps the full, padded state."""
     task = TaskConfig(num_obstacles=1, pixels=False)
-    kw = dict(rmp={"baseline": True}, obs_kind="state", relative=True, seed=3)
-    kw.update(obstacle_features="clearance", critic="privileged")
-    zeros, rep = make_stack(task, **kw), make_stack(task, obstacle_padding="repeat", **kw)
+    kw = dict(rmp={"baseline": True}, seed=3)
+    clr = dict(obstacle_features="clearance", critic="privileged")
+    zeros = make_stack(task, obs=_state(**clr), **kw)
+    rep = make_stack(task, obs=_state(obstacle_padding="repeat", **clr), **kw)
     tz, tr = zeros.reset(), rep.reset()
     assert tz["observation"].shape == (20 + 3 + 24 + 3,)
     assert torch.equal(tz["observation"], tr["observation"])
@@ -246,6 +225,6 @@ def test_clearance_observation_is_the_same_under_either_padding():
         assert torch.equal(tz["observation"], tr["observation"])
     check_env_specs(rep)
     with pytest.raises(UsageError, match="clearance with obs.kind=vision needs obs.readout=true"):
-        observation_transforms("vision", False, obstacle_features="clearance")
+        ObsSettings(kind="vision", obstacle_features="clearance")
     with pytest.raises(UsageError, match="does not carry obs.obstacle_velocity"):
-        observation_transforms("state", True, obstacle_velocity=True, obstacle_features="clearance")
+        _state(obstacle_velocity=True, obstacle_features="clearance")

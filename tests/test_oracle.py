@@ -209,8 +209,6 @@ def test_oracle_avoids_where_the_baseline_collides_in_the_project_env():
         env = make_stack(
             cfg,
             rmp={"baseline": True, "action_scale": 1.0, "collision": coll},
-            obs_kind="state",
-            relative=True,
             seed=0,
         )
         if coll:

@@ -76,9 +76,7 @@ def test_two_parallel_envs_through_the_cli(tmp_path):
     task = task_config(to_container(cfg.env), pixels=False)
     assert env_seeds(0, 2) == [1000, 1001]
     for i, seed in enumerate(env_seeds(0, 2)):
-        env = make_stack(
-            task, rmp=to_container(cfg.rmp), obs_kind="state", relative=True, seed=seed
-        )
+        env = make_stack(task, rmp=to_container(cfg.rmp), seed=seed)
         assert torch.allclose(data["observation"][i], env.reset()["observation"])
     assert not torch.allclose(data["observation"][0], data["observation"][1])
     assert (run / "evals.jsonl").read_text().strip()
@@ -159,9 +157,9 @@ def test_episode_records_from_tensordicts_equal_the_base_envs(tmp_path):
     from rmpl.settings import task_config
     from rmpl.stack import make_stack
 
-    cfg = _cfg(experiment="rpl_multi_state")
+    cfg = _cfg(experiment="rpl_multi", recipe="teacher")
     task = task_config(to_container(cfg.env), pixels=False)
-    env = make_stack(task, rmp=to_container(cfg.rmp), obs_kind="state", relative=True, seed=3)
+    env = make_stack(task, rmp=to_container(cfg.rmp), seed=3)
     base = base_env_of(env)
     torch.manual_seed(0)
     for _ in range(3):

@@ -2,6 +2,7 @@
 
 import json
 import re
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,6 +18,10 @@ from rmpl.perception.readout import (
     fit_readout,
     readout_counts,
 )
+from rmpl.settings import ObsSettings, Reading
+
+# an image observation with the readout (the paper's z plus the positions read off it)
+READOUT = ObsSettings(kind="vision", readout=True)
 
 
 def _synthetic(n=3000, d=8, noise=0.01, seed=0):
@@ -117,8 +122,8 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     z, goal, obst, mask, groups, _ = _synthetic(600, d=16)
     ro = fit_readout(z, goal, obst, mask, (1,), 1, groups)
     task = TaskConfig(pixels=True, horizon=5)
-    env = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
-                     readout=ro)  # fmt: skip
+    kw = dict(rmp={"baseline": True}, obs=READOUT, vae=vae, readout=ro)
+    env = make_stack(task, **kw)
     assert env.observation_spec["observation"].shape[-1] == 20 + 16 + 3 + 3 + 3 + 3
     td = env.rollout(3)
     g_hat, o_hat = ro(td["z"])
@@ -131,10 +136,13 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     assert torch.equal(td["observation"], torch.cat([td[k] for k in keys], -1))
     assert torch.equal(td["next", "observation"][:-1], td["observation"][1:])
     with pytest.raises(UsageError, match="obs.readout"):
-        make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, readout=ro)
-    # eval.readout=truth: the same keys from the simulator's positions, z still from the image
-    true_env = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False,
-                          vae=vae, readout=ro, readout_truth=True)  # fmt: skip
+        make_stack(task, rmp={"baseline": True}, readout=ro)
+    with pytest.raises(UsageError, match="obs.readout=true needs obs.kind=vision"):
+        ObsSettings(kind="state", readout=True)
+    with pytest.raises(ValueError, match="obs.readout=True but a readout was not given"):
+        make_stack(task, **{**kw, "readout": None})
+    # eval.privileged=positions: the same keys from the simulator's positions, z still from the image
+    true_env = make_stack(task, reading=Reading(truth=True), **kw)
     assert (
         true_env.observation_spec["observation"].shape == env.observation_spec["observation"].shape
     )
@@ -144,16 +152,9 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
         td["obstacles_hat"], td["obstacles"][..., 1:4]
     )  # slot 0: [active, x, y, z, ...]
     assert torch.allclose(td["obstacles_hat_rel"], td["obstacles"][..., 1:4] - td["ee_pos"])
-    # eval.readout=truth_ordered reaches the transform through make_stack
-    ordered = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False,
-                         vae=vae, readout=ro, readout_truth=True, readout_padding="ordered")  # fmt: skip
-    assert ordered.transform[-2].padding == "ordered" and true_env.transform[-2].padding == "zeros"
-    assert torch.equal(ordered.rollout(2)["obstacles_hat"], td["obstacles"][..., 1:4])
-    ordered.close()
     assert isinstance(env.transform[-2], LatentReadoutTransform) and not env.transform[-2].hold
-    # eval.readout=first: the positions read at the reset, held; the offsets follow the hand
-    held = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
-                      readout=ro, readout_hold=True)  # fmt: skip
+    # obs.deploy.hold: the positions read at the reset, held; the offsets follow the hand
+    held = make_stack(task, reading=Reading(hold=True), **kw)
     td = held.rollout(4)
     g0, o0 = ro(td["z"][0])
     assert torch.allclose(td["goal_hat"], g0.expand_as(td["goal_hat"]))
@@ -167,16 +168,17 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
         LatentReadoutTransform(ro, truth=True, hold=True)
     with pytest.raises(ValueError, match="needs truth=True"):
         LatentReadoutTransform(ro, truth=False, noise=0.02)
+    with pytest.raises(ValueError, match="truth reads none"):
+        Reading(truth=True, hold=True)
     # obs.actor_latent=false: the readout's keys in place of z
-    no_z = make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
-                      readout=ro, actor_latent=False)  # fmt: skip
+    no_z_obs = ObsSettings(kind="vision", readout=True, actor_latent=False)
+    no_z = make_stack(task, **{**kw, "obs": no_z_obs})
     td = no_z.rollout(2)
     keys = sorted(["q", "qd", "ee_pos", "ee_vel", *LatentReadoutTransform.OUT])
     assert torch.equal(td["observation"], torch.cat([td[k] for k in keys], -1))
     assert no_z.observation_spec["observation"].shape[-1] == 20 + 12
     with pytest.raises(UsageError, match="obs.actor_latent=false needs obs.kind=vision with"):
-        make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
-                   actor_latent=False)  # fmt: skip
+        ObsSettings(kind="vision", actor_latent=False)
 
 
 def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
@@ -190,9 +192,10 @@ def test_truth_with_noise_moves_each_position_by_one_offset_per_episode():
     vae = BetaVAE(64, 16).eval()
     z, goal, obst, mask, groups, _ = _synthetic(600, d=16)
     ro = fit_readout(z, goal, obst, mask, (1,), 1, groups)
-    env = make_stack(TaskConfig(pixels=True, horizon=4), rmp={"baseline": True},
-                     obs_kind="vision", relative=False, vae=vae, readout=ro, readout_truth=True,
-                     readout_noise=0.05, seed=3)  # fmt: skip
+    obs = ObsSettings(kind="vision", readout=True, readout_train="truth", readout_noise=0.05)
+    assert obs.training() == Reading(truth=True, noise=0.05)
+    env = make_stack(TaskConfig(pixels=True, horizon=4), rmp={"baseline": True}, obs=obs,
+                     reading=obs.training(), vae=vae, readout=ro, seed=3)  # fmt: skip
     offsets = []
     for _ in range(6):
         td = env.rollout(3, break_when_any_done=False)
@@ -244,7 +247,7 @@ def _tiny_vae_with_collection(tmp_path) -> tuple[str, ...]:
 
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         cfg = compose("config", overrides=["debug=smoke"])
-    task = task_config(OmegaConf.to_container(cfg.env, resolve=True), pixels=True)
+    task = task_config(cfg.env, pixels=True)
     data = collect_brownian(task, rmp=OmegaConf.to_container(cfg.rmp, resolve=True), size=256,
                             episode_length=8, seed=0, progress=False)  # fmt: skip
     save_dataset(data, tmp_path / "vae" / "dataset")
@@ -254,80 +257,92 @@ def _tiny_vae_with_collection(tmp_path) -> tuple[str, ...]:
             "obs.readout=true")  # fmt: skip
 
 
+def _image_cfg(*overrides, common=()):
+    """rpl_single on images with the paper's recipe (perception=latent) plus ``common``."""
+    return compose_cfg(*overrides, *common, experiment="rpl_single", obs="vision")
+
+
+def with_deploy(run, dst, **deploy):
+    """A copy of ``run`` whose stored config deploys as ``deploy`` says (obs.deploy.*), as if it
+    had been trained with those settings (they do not change the training)."""
+    import shutil
+
+    from rmpl.train import load_checkpoint
+
+    shutil.copytree(run, dst, ignore=shutil.ignore_patterns("eval_*.json"))
+    state = load_checkpoint(dst / "checkpoint.pt")
+    state["config"]["obs"]["deploy"] = {**state["config"]["obs"].get("deploy", {}), **deploy}
+    torch.save(state, dst / "checkpoint.pt")
+    return dst
+
+
 def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     """A tiny collection beside an (untrained) VAE, as rmpl.pretrain lays them out; train with
     obs.readout=true, then evaluate: the readout is fitted once on that collection and the
-    evaluation reloads it."""
+    evaluation reloads it; the run's obs.deploy says how it is deployed; the privileged
+    diagnostics and the perceived leaf are tagged evaluations of their own."""
     from rmpl.eval import run_eval
     from rmpl.train import train
 
     common = _tiny_vae_with_collection(tmp_path)
     run = tmp_path / "run"
-    train(
-        compose_cfg(*tiny_run(30), *common, "trainer.warmup_steps=20", "trainer.demo_steps=0",
-                    experiment="rpl_single"),
-        run,
-    )  # fmt: skip
+    train(_image_cfg(*tiny_run(30), "trainer.warmup_steps=20", "trainer.demo_steps=0",
+                     common=common), run)  # fmt: skip
     info = json.loads((run / "vae.json").read_text())["readout"]
     assert info["path"] == str(tmp_path / "vae" / "readout_n1_s1.pt")
     assert info["metrics"]["n_fit/goal"] == 256 and info["metrics"]["rms_m/obstacle0"] > 0
-    res = run_eval(compose_cfg("eval.trials=1", f"run={run}", *common, experiment="rpl_single"),
-                   tmp_path / "eval")  # fmt: skip
-    assert res["trials"] == 1 and "readout" not in res
-    truth = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=truth", *common,
-                                 experiment="rpl_single"), tmp_path / "truth")  # fmt: skip
-    assert truth["readout"] == "truth" and truth["trials"] == 1
-    assert len(list(run.glob("eval_rpl_single,*eval.readout=truth*.json"))) == 1  # its own copy
-    first = run_eval(compose_cfg("eval.trials=2", f"run={run}", "eval.readout=first", *common,
-                                 experiment="rpl_single"), tmp_path / "first")  # fmt: skip
-    assert first["readout"] == "first" and first["trials"] == 2
+
+    def ev(*extra, name, at=run):
+        return run_eval(_image_cfg("eval.trials=1", f"run={at}", *extra, common=common),
+                        tmp_path / name)  # fmt: skip
+
+    res = ev(name="eval")
+    assert res["trials"] == 1 and "privileged" not in res
+    assert res["deploy"] == {"source": "readout", "hold": False, "depth_margin": 0.0,
+                             "cnn": {"scenes": 40, "epochs": 1, "seed": 1, "init": "vae"}}  # fmt: skip
+    truth = ev("eval.privileged=positions", name="truth")
+    assert truth["privileged"] == "positions" and truth["trials"] == 1
+    assert len(list(run.glob("eval_rpl_single,*eval.privileged=positions*.json"))) == 1
+    # the run's deployment from its stored config: held, padded, padded and held
+    first = ev("eval.trials=2", name="first", at=with_deploy(run, tmp_path / "held", hold=True))
+    assert first["deploy"]["hold"] and first["trials"] == 2
     assert all(t["readout_obstacle_error"] is not None for t in first["per_trial"])
-    ordered = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=truth_ordered",
-                                   *common, experiment="rpl_single"), tmp_path / "ord")  # fmt: skip
-    assert ordered["readout"] == "truth_ordered" and ordered["trials"] == 1
-    padded = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=padded",
-                                  *common, experiment="rpl_single"), tmp_path / "pad")  # fmt: skip
-    assert padded["readout"] == "padded" and padded["trials"] == 1
-    # padded_first: the same padded readout, read off the first image and held. The obstacles
-    # are static, so a held reading misses them by its first error at every step; read per
-    # step it moves with the arm in the image
-    held = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=padded_first",
-                                *common, experiment="rpl_single"), tmp_path / "pad1")  # fmt: skip
+    padded = ev(name="pad", at=with_deploy(run, tmp_path / "padded", source="padded"))
+    assert padded["deploy"]["source"] == "padded" and padded["perception"] == ["the padded readout"]
+    held = ev(name="pad1", at=with_deploy(run, tmp_path / "padded1", source="padded", hold=True))
+    # the obstacles are static, so a held reading misses them by its first error at every
+    # step; read per step it moves with the arm in the image
     (p1,), (pn,) = held["per_trial"], padded["per_trial"]
-    assert held["readout"] == "padded_first" and p1["scene_seed"] == pn["scene_seed"]
+    assert p1["scene_seed"] == pn["scene_seed"]
     assert p1["readout_obstacle_error_start"] == pytest.approx(pn["readout_obstacle_error_start"])
     assert p1["readout_obstacle_error"] == pytest.approx(p1["readout_obstacle_error_start"])
     assert pn["readout_obstacle_error"] != pytest.approx(pn["readout_obstacle_error_start"])
     fitted = LatentReadout.load(tmp_path / "vae" / "readout_n1_s1_ordered.pt")  # fitted, cached
     assert fitted.metrics["padding"] == "ordered" and fitted.num_slots == 1
-    leaf = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
-                                *common, experiment="rpl_single"), tmp_path / "leaf")  # fmt: skip
-    assert leaf["collision_leaf"] == "readout" and leaf["perceived_radius"] == 0.06
-    on_truth = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=truth",
-                                    *common, experiment="rpl_single"), tmp_path / "leaf_truth")  # fmt: skip
-    assert on_truth["collision_leaf"] == "truth" and "perceived_radius" not in on_truth
+    leaf = ev("eval.collision_leaf=perceived", name="leaf")
+    assert leaf["collision_leaf"] == "perceived" and leaf["perceived_radius"] == 0.06
+    on_truth = ev("eval.privileged=leaf", name="leaf_truth")
+    assert on_truth["privileged"] == "leaf" and "perceived_radius" not in on_truth
     # the classical floor on the same image: a zero residual, the leaf on the run's readout
-    floor = run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=readout",
-                                 "policy=oracle", *common, experiment="rpl_single"),
-                     tmp_path / "floor")  # fmt: skip
+    floor = ev("eval.collision_leaf=perceived", "policy=oracle", name="floor")
     assert floor["policy"] == "oracle" and floor["per_trial"][0]["readout_goal_error"] is not None
-    with pytest.raises(UsageError, match="reads the VAE and readout of a run=DIR"):
-        run_eval(compose_cfg("eval.trials=1", "eval.collision_leaf=readout", "policy=zero",
-                             *common, experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
-    with pytest.raises(UsageError, match="eval.collision_leaf='model'; allowed: none, truth"):
-        run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.collision_leaf=model", *common,
-                             experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
-    with pytest.raises(UsageError, match="eval.readout='nearest'; allowed: latent, truth, first"):
-        run_eval(compose_cfg("eval.trials=1", f"run={run}", "eval.readout=nearest", *common,
-                             experiment="rpl_single"), tmp_path / "bad")  # fmt: skip
+    with pytest.raises(UsageError, match="reads the VAE and perception of a run=DIR"):
+        run_eval(_image_cfg("eval.trials=1", "eval.collision_leaf=perceived", "policy=zero",
+                            common=common), tmp_path / "bad")  # fmt: skip
+    for bad, msg in (
+        ("eval.collision_leaf=model", "eval.collision_leaf='model'; allowed: none, perceived"),
+        ("eval.privileged=truth", "eval.privileged='truth'; allowed: none, positions, leaf"),
+    ):
+        with pytest.raises(UsageError, match=re.escape(msg)):
+            ev(bad, name="bad")
     # obs.readout_train=truth: the actor's env reads the simulator's positions (plus the
     # per-episode offset), the evaluation env the readout's
     from rmpl.train import Trainer
 
     (tmp_path / "truth_run").mkdir()
     tr = Trainer(
-        compose_cfg(*tiny_run(30), *common, "obs.readout_train=truth", "obs.readout_noise=0.01",
-                    experiment="rpl_single"),
+        _image_cfg(*tiny_run(30), "obs.readout_train=truth", "obs.readout_noise=0.01",
+                   common=common),
         tmp_path / "truth_run",
     )  # fmt: skip
     ro_train = next(t for t in tr.env.transform if isinstance(t, LatentReadoutTransform))
@@ -338,22 +353,16 @@ def test_a_run_with_the_readout_trains_and_evaluates(tmp_path):
     assert (td["goal_hat"] - td["goal_pos"]).abs().max() < 0.1
     # obs.actor_latent=false: trains and evaluates on the readout's positions without z
     no_z = tmp_path / "no_z"
-    train(compose_cfg(*tiny_run(30), *common, "obs.actor_latent=false", "trainer.demo_steps=0",
-                      "trainer.warmup_steps=20", experiment="rpl_single"), no_z)  # fmt: skip
-    res = run_eval(compose_cfg("eval.trials=1", f"run={no_z}", *common, experiment="rpl_single"),
-                   tmp_path / "eval_no_z")  # fmt: skip
-    assert res["trials"] == 1
+    train(_image_cfg(*tiny_run(30), "obs.actor_latent=false", "trainer.demo_steps=0",
+                     "trainer.warmup_steps=20", common=common), no_z)  # fmt: skip
+    assert ev(name="eval_no_z", at=no_z)["trials"] == 1
     for bad, msg in (
         ("obs.readout_train=pixels", "obs.readout_train='pixels'; allowed: latent, truth"),
         ("obs.readout_noise=0.01", "obs.readout_noise=0.01 needs obs.readout_train=truth"),
-        ("obs.readout_noise=-1", "must be a non-negative number"),
+        ("obs.readout_noise=-1", "obs.readout_noise=-1 must be a number >= 0"),
     ):
         with pytest.raises(UsageError, match=re.escape(msg)):
-            train(compose_cfg(*tiny_run(30), *common, bad, experiment="rpl_single"),
-                  tmp_path / "bad")  # fmt: skip
-    # a state run cannot ask for it
-    with pytest.raises(UsageError, match="obs.readout=true needs obs.kind=vision"):
-        train(compose_cfg(*tiny_run(30), "obs.readout=true"), tmp_path / "state")
+            train(_image_cfg(*tiny_run(30), bad, common=common), tmp_path / "bad")
 
 
 def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
@@ -371,20 +380,15 @@ def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
     with pytest.raises(UsageError, match=r"obs.readout=true: .*dataset: readout goal: .* too few"):
         resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1)
     assert not (tmp_path / "readout_n1_s1.pt").exists()  # nothing half-written
-    # the error names the setting that asked for the readout (eval.readout=padded refits one)
-    with pytest.raises(UsageError, match=r"^eval.readout=padded: .*dataset: readout goal"):
-        resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1, "ordered", "eval.readout=padded")
-    (tmp_path / "readout_n1_s1_ordered.pt").write_text("not a readout")
-    with pytest.raises(UsageError, match=r"^eval.readout=padded: .* cannot be read"):
-        resolve_readout(str(tmp_path / "vae.pt"), vae, (1,), 1, "ordered", "eval.readout=padded")
-    # eval.readout=padded_first refits the same readout, and its error names padded_first
-    from types import SimpleNamespace
-
+    # the error names the setting that asked for the readout (a padded deployment refits one)
     from rmpl.eval import padded_readout
 
     state, one_slot = {"vae": {"path": str(tmp_path / "vae.pt")}}, SimpleNamespace(num_slots=1)
-    with pytest.raises(UsageError, match=r"^eval.readout=padded_first: .* cannot be read"):
-        padded_readout(state, vae, one_slot, "eval.readout=padded_first")
+    with pytest.raises(UsageError, match=r"^obs.deploy.source=padded: .*dataset: readout goal"):
+        padded_readout(state, vae, one_slot)
+    (tmp_path / "readout_n1_s1_ordered.pt").write_text("not a readout")
+    with pytest.raises(UsageError, match=r"^obs.deploy.source=padded: .* cannot be read"):
+        padded_readout(state, vae, one_slot)
 
 
 def test_the_error_split_is_a_per_scene_bias_plus_the_rest():
@@ -414,44 +418,25 @@ def test_the_error_split_command_rejects_a_missing_vae_in_one_line(tmp_path, cap
     assert err.startswith("error: ") and "\n" not in err
 
 
-def test_truth_padding_fills_empty_slots_with_present_obstacles():
-    """eval.readout=truth_repeat|truth_ordered: the empty slots read a copy of a present
-    obstacle's position (cycling, or in the slots' order along the segment), never the origin;
-    present slots read themselves, and 'zeros' keeps the empty slots at 0."""
-    from tensordict import TensorDict
-
-    from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES
+def test_padding_sources_map_empty_slots_to_present_obstacles():
+    """The padded readout's labels (obs.deploy.source=padded): each empty slot a copy of a present
+    obstacle, cycling (repeat) or in the slots' order along the segment (ordered)."""
+    from rmpl.perception.readout import padded_labels
     from rmpl.perception.slots import ordered_sources, padding_sources
 
     active = torch.tensor([[1, 0, 0], [1, 1, 0], [1, 1, 1], [0, 0, 0]], dtype=torch.bool)
     assert ordered_sources(active).tolist() == [[0, 0, 0], [0, 0, 1], [0, 1, 2], [0, 1, 2]]
     assert padding_sources(active).tolist() == [[0, 0, 0], [0, 1, 0], [0, 1, 2], [0, 1, 2]]
-    d = 4
-    ro = LatentReadout(torch.zeros(d + 1, 3), torch.zeros(3, d + 1, 3), {})
-    ob = torch.zeros(2, MAX_OBSTACLES, OBSTACLE_FEATURES)
-    pos = torch.tensor([[0.4, 0.1, 0.3], [0.5, -0.1, 0.35]])
-    ob[0, 0, 0], ob[0, 0, 1:4] = 1.0, pos[0]  # one obstacle
-    ob[1, :2, 0], ob[1, :2, 1:4] = 1.0, pos  # two obstacles
-    td = TensorDict({"z": torch.zeros(2, d), "ee_pos": torch.zeros(2, 3), "goal_pos": torch.ones(2, 3),
-                     "obstacles": ob.flatten(-2)}, [2])  # fmt: skip
-    got = {}
-    for padding in ("zeros", "repeat", "ordered"):
-        t = LatentReadoutTransform(ro, truth=True, padding=padding)
-        got[padding] = t._call(td.clone())["obstacles_hat"].unflatten(-1, (3, 3))
-    z3 = torch.zeros(3)
-    assert torch.equal(got["zeros"][0], torch.stack([pos[0], z3, z3]))
-    assert torch.equal(got["repeat"][0], pos[0].expand(3, 3))
-    assert torch.equal(got["ordered"][0], pos[0].expand(3, 3))
-    assert torch.equal(got["repeat"][1], torch.stack([pos[0], pos[1], pos[0]]))
-    assert torch.equal(got["ordered"][1], torch.stack([pos[0], pos[0], pos[1]]))
+    pos = torch.arange(36, dtype=torch.float32).view(4, 3, 3)
+    got = padded_labels(pos, active, "ordered")
+    assert torch.equal(got[1], torch.stack([pos[1, 0], pos[1, 0], pos[1, 1]]))
+    assert torch.equal(got[3], pos[3])  # no obstacle: as it is
     with pytest.raises(ValueError, match="readout padding"):
-        LatentReadoutTransform(ro, truth=False, padding="repeat")
-    with pytest.raises(ValueError, match="readout padding"):
-        LatentReadoutTransform(ro, truth=True, padding="nearest")
+        padded_labels(pos, active, "nearest")
 
 
 def test_perceived_obstacles_feed_the_collision_leaf(tmp_path):
-    """eval.collision_leaf=readout: the tree's collision leaf reads spheres at the readout's
+    """eval.collision_leaf=perceived: the tree's collision leaf reads spheres at the readout's
     positions (``obstacles_perceived``), not the simulator's obstacles; the leaf's logged
     output is the one the tree computes from those spheres."""
     from rmpl.env.task import MAX_OBSTACLES, OBSTACLE_FEATURES, SHAPES, TaskConfig
@@ -465,8 +450,8 @@ def test_perceived_obstacles_feed_the_collision_leaf(tmp_path):
     ro = fit_readout(z, goal, obst, mask, (1,), 1, groups)
     task = TaskConfig(pixels=True, horizon=5)
     rmp = {"baseline": True, "collision": True}
-    env = make_stack(task, rmp=rmp, obs_kind="vision", relative=False, vae=vae, readout=ro,
-                     perceived_radius=0.05)  # fmt: skip
+    kw = dict(obs=READOUT, vae=vae, readout=ro, perceived_radius=0.05)
+    env = make_stack(task, rmp=rmp, **kw)
     assert env.transform[0].obstacles_key == "obstacles_perceived"
     td = env.rollout(3)
     per = td["obstacles_perceived"].unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
@@ -484,14 +469,12 @@ def test_perceived_obstacles_feed_the_collision_leaf(tmp_path):
         if i == 0:
             assert not torch.allclose(seen, true, atol=1e-5)  # the readout is not the truth
     # a depth margin reaches the leaf's spheres too: 5 on the camera's ray through the reading
-    deep = make_stack(task, rmp=rmp, obs_kind="vision", relative=False, vae=vae, readout=ro,
-                      perceived_radius=0.05, depth_margin=0.05).rollout(1)  # fmt: skip
+    deep = make_stack(task, rmp=rmp, reading=Reading(depth_margin=0.05), **kw).rollout(1)
     rows = deep["obstacles_perceived"][0].view(-1, OBSTACLE_FEATURES)
     assert rows.shape[0] == 5 and torch.all(rows[:, 0] == 1)
     assert torch.allclose(rows[2, 1:4], deep["obstacles_hat"][0], atol=1e-6)
     with pytest.raises(ValueError, match="perceived obstacles need a readout"):
-        make_stack(task, rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae,
-                   readout=ro, perceived_radius=0.05)  # fmt: skip
+        make_stack(task, rmp={"baseline": True}, **kw)
     with pytest.raises(ValueError, match="perceived obstacles"):
         PerceivedObstacles(1, 0.0)
 
@@ -503,7 +486,7 @@ def _segment_distance(p, a, b):
 
 
 def test_a_depth_margin_stretches_each_perceived_sphere_along_the_camera_ray():
-    """eval.depth_margin: each slot's sphere becomes a row of spheres on the line from the camera
+    """obs.deploy.depth_margin: each slot's sphere becomes a row of spheres on the line from the camera
     through the perceived position, out to +-L; the distance to the row is the capsule's distance
     to within the docstring's 0.032 radius, and never less; L = 0 is the single sphere."""
     from tensordict import TensorDict
@@ -542,37 +525,6 @@ def test_a_depth_margin_stretches_each_perceived_sphere_along_the_camera_ray():
         PerceivedObstacles(1, 0.06, depth_margin=-0.01)
 
 
-def test_a_near_side_depth_margin_keeps_the_half_row_towards_the_camera():
-    """eval.depth_side=near: the row runs from p_hat - L u to p_hat (no sphere deeper than the
-    perceived position), with the same spacing bound, so its distance is the half capsule's."""
-    from tensordict import TensorDict
-
-    from rmpl.env.scene import Arena
-    from rmpl.perception.readout import PerceivedObstacles
-    from rmpl.rmp.collision import obstacle_distance
-
-    hat = torch.tensor([[0.5, 0.1, 0.35]])
-    L, r = 0.07, 0.06
-    tr = PerceivedObstacles(1, r, depth_margin=L, depth_side="near")
-    assert tr.per_slot == 3 + 1  # ceil(2 L / r) = 3 spacings from -L to 0
-    out = tr._call(TensorDict({"obstacles_hat": hat}, [1]))["obstacles_perceived"].view(-1, 10)
-    c = out[:4, 1:4].double().numpy()
-    p = hat[0].double().numpy()
-    cam = np.asarray(Arena.FRONT_CAM_POS)
-    u = (p - cam) / np.linalg.norm(p - cam)
-    assert np.allclose(np.cross(c - cam, u), 0, atol=1e-6)
-    assert np.allclose((c - p) @ u, np.linspace(-L, 0, 4), atol=1e-6)  # nearer the camera only
-    assert torch.all(out[4:, 0] == 0)
-    pts = p + np.random.default_rng(1).uniform(-0.2, 0.2, size=(400, 3))
-    d, _ = obstacle_distance(pts, out[:4].double().numpy())
-    capsule = _segment_distance(pts, p - L * u, p) - r
-    assert np.all(d.min(1) >= capsule - 1e-6) and np.all(d.min(1) <= capsule + 0.032 * r)
-    both = PerceivedObstacles(1, r, depth_margin=L)
-    assert both.per_slot == 7 and not np.allclose(both.ray_steps.numpy()[-1], 0)
-    with pytest.raises(ValueError, match="depth side 'far'"):
-        PerceivedObstacles(1, r, depth_margin=L, depth_side="far")
-
-
 def test_clearance_on_the_readout_measures_the_arm_to_spheres_at_its_positions():
     """obs.obstacle_features=clearance with a readout: the actor's observation carries the goal
     read off z, its offset from the hand, and the clearance to spheres of clearance_radius at
@@ -587,8 +539,13 @@ def test_clearance_on_the_readout_measures_the_arm_to_spheres_at_its_positions()
     z, goal, obst, mask, groups, _ = _synthetic(600, d=16)
     ro = fit_readout(z, goal, obst, mask, (1, 2, 3), 3, groups)
     task = TaskConfig(pixels=True, horizon=5, num_obstacles=2)
-    kw = dict(rmp={"baseline": True}, obs_kind="vision", relative=False, vae=vae, readout=ro)
-    env = make_stack(task, obstacle_features="clearance", clearance_radius=0.05, **kw)
+    kw = dict(rmp={"baseline": True}, vae=vae, readout=ro)
+
+    def clearance(radius):
+        return ObsSettings(kind="vision", readout=True, obstacle_features="clearance",
+                           clearance_radius=radius)  # fmt: skip
+
+    env = make_stack(task, obs=clearance(0.05), **kw)
     assert env.observation_spec["observation"].shape[-1] == 20 + 16 + 3 + 3 + 24
     td = env.rollout(3)
     keys = sorted(["q", "qd", "ee_pos", "ee_vel", "z", "goal_hat", "goal_hat_rel",
@@ -603,63 +560,48 @@ def test_clearance_on_the_readout_measures_the_arm_to_spheres_at_its_positions()
         assert np.allclose(td["obstacle_clearance"][i].numpy(), want, atol=1e-5)
         true = clr.features(td["q"][i].double().numpy(), td["obstacles"][i].double().numpy())
         assert not np.allclose(want, true, atol=1e-3)  # measured to the readout, not the truth
-    big = make_stack(task, obstacle_features="clearance", clearance_radius=0.08, **kw).rollout(1)
+    big = make_stack(task, obs=clearance(0.08), **kw).rollout(1)
     c_small = td["obstacle_clearance"][0].view(-1, 4)[:, 0]
     c_big = big["obstacle_clearance"][0].view(-1, 4)[:, 0]
     near = c_small < 0.45
     assert near.any() and torch.allclose(c_big[near], c_small[near] - 0.03, atol=1e-5)
-    with pytest.raises(UsageError, match="obs.clearance_radius=0.0 must be > 0"):
-        make_stack(task, obstacle_features="clearance", clearance_radius=0.0, **kw)
+    with pytest.raises(UsageError, match="obs.clearance_radius=0.0 must be a number > 0"):
+        clearance(0.0)
     with pytest.raises(UsageError, match="needs obs.readout=true"):
-        make_stack(task, obstacle_features="clearance",
-                   **{**kw, "readout": None})  # fmt: skip
+        ObsSettings(kind="vision", obstacle_features="clearance")
 
 
-def test_the_clearance_radius_is_a_deployment_setting(tmp_path):
-    """eval.clearance_radius sizes the spheres a clearance run's actor measures itself to at the
-    readout's positions: null is the training run's radius (the same trials as giving it), a
-    larger one changes what the actor does; it needs such a run and a positive number."""
+def test_the_depth_margin_is_the_runs_deployment_setting(tmp_path):
+    """obs.deploy.depth_margin (the run's, from its stored config) stretches the spheres a
+    clearance run's actor measures itself to along the camera's ray: 0 is the sphere itself
+    (the same trials as a run stored before the setting existed), a large one changes what the
+    actor does."""
     from rmpl.eval import run_eval
     from rmpl.train import train
 
     common = (*_tiny_vae_with_collection(tmp_path), "obs.obstacle_features=clearance")
     run = tmp_path / "run"
-    train(compose_cfg(*tiny_run(30), *common, "trainer.warmup_steps=20", "trainer.demo_steps=0",
-                      experiment="rpl_single"), run)  # fmt: skip
+    train(_image_cfg(*tiny_run(30), "trainer.warmup_steps=20", "trainer.demo_steps=0",
+                     common=common), run)  # fmt: skip
 
-    def trials(*extra, name):
-        res = run_eval(compose_cfg("eval.trials=2", f"run={run}", *common, *extra,
-                                   experiment="rpl_single"), tmp_path / name)  # fmt: skip
+    def trials(at, name):
+        res = run_eval(_image_cfg("eval.trials=2", f"run={at}", common=common), tmp_path / name)
         return res, [(t["final_dist"], t["path_length"]) for t in res["per_trial"]]
 
-    own, own_trials = trials(name="own")
-    same, same_trials = trials("eval.clearance_radius=0.06", name="same")
-    big, big_trials = trials("eval.clearance_radius=0.3", name="big")
-    assert "clearance_radius" not in own and same["clearance_radius"] == 0.06
-    assert big["clearance_radius"] == 0.3 and same_trials == own_trials
-    assert big_trials != own_trials
-    for bad, msg in (("eval.clearance_radius=0", "eval.clearance_radius=0 must be > 0"),
-                     ("eval.clearance_radius=-0.1", "eval.clearance_radius=-0.1 must be > 0")):  # fmt: skip
-        with pytest.raises(UsageError, match=re.escape(msg)):
-            trials(bad, name="bad")
-    with pytest.raises(UsageError, match="eval.clearance_radius needs policy=learned"):
-        trials("eval.clearance_radius=0.1", "policy=zero", name="bad")
-    # eval.depth_margin stretches the same spheres along the camera's ray (0: the sphere itself)
-    flat, flat_trials = trials("eval.depth_margin=0", name="flat")
-    deep, deep_trials = trials("eval.depth_margin=0.3", name="deep")
-    assert flat_trials == own_trials and "depth_margin" not in flat
-    assert deep["depth_margin"] == 0.3 and deep_trials != own_trials
-    near, near_trials = trials("eval.depth_margin=0.3", "eval.depth_side=near", name="near")
-    assert deep["depth_side"] == "both" and near["depth_side"] == "near"
-    assert near_trials not in (deep_trials, own_trials)  # the half row is a different margin
-    with pytest.raises(UsageError, match=re.escape("eval.depth_side='far'; allowed: both, near")):
-        trials("eval.depth_margin=0.1", "eval.depth_side=far", name="bad")
-    with pytest.raises(
-        UsageError, match=re.escape("eval.depth_side=near needs eval.depth_margin > 0")
-    ):
-        trials("eval.depth_side=near", name="bad")
-    for bad, shown in (("-0.05", "-0.05"), ("true", "True"), ("far", "far")):
-        with pytest.raises(UsageError, match=re.escape(f"eval.depth_margin={shown} must be >= 0")):
-            trials(f"eval.depth_margin={bad}", name="bad")
-    with pytest.raises(UsageError, match="eval.depth_margin needs spheres at perceived"):
-        trials("eval.depth_margin=0.1", "policy=zero", name="bad")
+    own, own_trials = trials(run, "own")
+    assert own["deploy"]["depth_margin"] == 0.0
+    # a run from before obs.deploy existed: deployed on the readout of every image, no margin
+    from rmpl.train import load_checkpoint
+
+    old = with_deploy(run, tmp_path / "old")
+    state = load_checkpoint(old / "checkpoint.pt")
+    del state["config"]["obs"]["deploy"]
+    torch.save(state, old / "checkpoint.pt")
+    before, before_trials = trials(old, "old")
+    deploy = lambda r: {k: r["deploy"][k] for k in ("source", "hold", "depth_margin")}  # noqa: E731
+    assert before_trials == own_trials and deploy(before) == deploy(own)
+    deep, deep_trials = trials(with_deploy(run, tmp_path / "deep", depth_margin=0.3), "deep")
+    assert deep["deploy"]["depth_margin"] == 0.3 and deep_trials != own_trials
+    bad = with_deploy(run, tmp_path / "bad", depth_margin=-0.05)
+    with pytest.raises(UsageError, match=re.escape("obs.deploy.depth_margin=-0.05 must be")):
+        trials(bad, "bad")

@@ -2,8 +2,6 @@
 
 import json
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -160,11 +158,12 @@ def test_a_collection_of_one_image_per_scene_with_given_counts():
         collect_brownian(task, rmp=rmp, size=2, episode_length=1, seed=3, counts=[4])
 
 
-def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeypatch):
-    """A clearance run with the readout, evaluated with eval.readout=set_cnn: the perception is
-    collected and fitted once into outputs/perception (smoke budgets), then reused; the leaf
-    reads it too; bad settings are one-line usage errors."""
-    from test_readout import _tiny_vae_with_collection
+def test_eval_reads_the_set_perception_the_run_deploys(tmp_path, monkeypatch):
+    """A clearance run trained with obs.deploy.source=set_cnn is evaluated on the set CNN with no
+    evaluation flag: the perception is collected and fitted once into outputs/perception (smoke
+    budgets, from the training run's env), then reused; the perceived leaf reads it too; the CNN
+    settings come from the run's obs.deploy.cnn, and bad ones are one-line usage errors."""
+    from test_readout import _image_cfg, _tiny_vae_with_collection, with_deploy
 
     from rmpl.eval import run_eval
     from rmpl.train import train
@@ -172,17 +171,19 @@ def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeyp
     monkeypatch.chdir(tmp_path)  # the cache lives under ./outputs/perception
     common = (*_tiny_vae_with_collection(tmp_path), "obs.obstacle_features=clearance")
     run = tmp_path / "run"
-    train(compose_cfg(*tiny_run(30), *common, "trainer.warmup_steps=20", "trainer.demo_steps=0",
-                      "env.obstacle_shapes=[cuboid,sphere]", experiment="rpl_single"), run)  # fmt: skip
+    train(_image_cfg(*tiny_run(30), "trainer.warmup_steps=20", "trainer.demo_steps=0",
+                     "env.obstacle_shapes=[cuboid,sphere]", "obs.deploy.source=set_cnn",
+                     "obs.deploy.hold=true", "obs.deploy.cnn.init=fresh", common=common), run)  # fmt: skip
 
-    def ev(*extra, name):
-        return run_eval(compose_cfg("eval.trials=2", f"run={run}", *common, "eval.readout=set_cnn",
-                                    *extra, experiment="rpl_single"), tmp_path / name)  # fmt: skip
+    def ev(at=run, *extra, name):
+        return run_eval(_image_cfg("eval.trials=2", f"run={at}", *extra, common=common),
+                        tmp_path / name)  # fmt: skip
 
     res = ev(name="cnn")
-    assert res["readout"] == "set_cnn" and res["trials"] == 2
+    assert res["deploy"]["source"] == "set_cnn" and res["deploy"]["hold"] and res["trials"] == 2
     assert all(t["readout_obstacle_miss_start"] > 0 for t in res["per_trial"])
-    (where,) = res["set_perception"]
+    (note,) = res["perception"]
+    where = Path(note.removeprefix("the set CNN "))
     assert (tmp_path / where / "model.pt").exists()
     metrics = json.loads((tmp_path / where / "metrics.json").read_text())
     assert metrics["settings"]["scenes"] == 40 and metrics["settings"]["counts"] == [1]
@@ -194,11 +195,17 @@ def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeyp
     assert [t["final_dist"] for t in again["per_trial"]] == [
         t["final_dist"] for t in res["per_trial"]
     ]
-    leaf = ev("eval.collision_leaf=readout", name="leaf")
-    assert leaf["collision_leaf"] == "readout" and leaf["readout"] == "set_cnn"
-    # started from the run's VAE encoder: a perception of its own on the same collection
-    vae_init = ev("eval.perception.init=vae", name="vae")
-    (where_vae,) = vae_init["set_perception"]
+    leaf = ev(run, "eval.collision_leaf=perceived", name="leaf")
+    assert leaf["collision_leaf"] == "perceived" and leaf["deploy"]["source"] == "set_cnn"
+    # privileged positions: the simulator's positions; the CNN is not even loaded
+    truth = ev(run, "eval.privileged=positions", name="truth")
+    assert truth["privileged"] == "positions" and "perception" not in truth
+    # started from the run's VAE encoder (obs.deploy.cnn.init=vae, the default): a perception
+    # of its own on the same collection
+    vae_run = with_deploy(run, tmp_path / "vae_run", cnn={"scenes": 40, "epochs": 1, "seed": 1,
+                                                         "init": "vae"})  # fmt: skip
+    vae_init = ev(vae_run, name="vae")
+    where_vae = Path(vae_init["perception"][0].removeprefix("the set CNN "))
     assert where_vae != where
     m_vae = json.loads((tmp_path / where_vae / "metrics.json").read_text())
     vae_dir = json.loads((run / "vae.json").read_text())["path"]
@@ -213,27 +220,20 @@ def test_eval_reads_the_set_perception_in_place_of_the_readout(tmp_path, monkeyp
         next(vae.encoder.parameters()).add_(0.01)
     save_vae(vae_dir, vae, meta)
     stamp_vae = (tmp_path / where_vae / "model.pt").stat().st_mtime_ns
-    assert ev("eval.perception.init=vae", name="vae2")["set_perception"] == [where_vae]
+    assert ev(vae_run, name="vae2")["perception"] == vae_init["perception"]
     m_vae2 = json.loads((tmp_path / where_vae / "metrics.json").read_text())
     assert m_vae2["init_digest"] != m_vae["init_digest"]
     assert (tmp_path / where_vae / "model.pt").stat().st_mtime_ns != stamp_vae
     stamp_vae = (tmp_path / where_vae / "model.pt").stat().st_mtime_ns
-    ev("eval.perception.init=vae", name="vae3")
+    ev(vae_run, name="vae3")
     assert (tmp_path / where_vae / "model.pt").stat().st_mtime_ns == stamp_vae  # now it matches
-    for bad, msg in (("eval.perception.scenes=5", "eval.perception.scenes=5 must be an integer >= 10"),
-                     ("eval.perception.epochs=0", "eval.perception.epochs=0 must be an integer >= 1"),
-                     ("eval.perception.init=imagenet", "eval.perception.init='imagenet'; allowed: fresh, vae")):  # fmt: skip
+    for cnn, msg in (({"scenes": 5}, "obs.deploy.cnn.scenes=5 must be an integer >= 10"),
+                     ({"epochs": 0}, "obs.deploy.cnn.epochs=0 must be an integer >= 1"),
+                     ({"init": "imagenet"}, "obs.deploy.cnn.init='imagenet'; allowed: fresh, vae")):  # fmt: skip
+        bad = with_deploy(run, tmp_path / f"bad_{next(iter(cnn))}", cnn={**metrics_cnn(), **cnn})
         with pytest.raises(UsageError, match=re.escape(msg)):
             ev(bad, name="bad")
 
 
-def test_the_command_rejects_bad_settings_in_one_line(tmp_path):
-    out = subprocess.run(
-        [sys.executable, "-m", "rmpl.vision.set_perception", "debug=smoke",
-         "eval.perception.seed=-1", f"hydra.run.dir={tmp_path}"],
-        capture_output=True, text=True, cwd=tmp_path,
-    )  # fmt: skip
-    assert out.returncode == 2
-    lines = out.stdout.strip().splitlines()
-    assert lines == ["error: eval.perception.seed=-1 must be an integer >= 0"]
-    assert not (tmp_path / "outputs").exists()
+def metrics_cnn() -> dict:
+    return {"scenes": 40, "epochs": 1, "seed": 1, "init": "fresh"}

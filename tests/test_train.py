@@ -100,38 +100,6 @@ def test_resume_after_kill_equals_uninterrupted_run(tmp_path, monkeypatch):
     assert after["update"]["wall_s"] > before > 0
 
 
-def test_training_obstacle_noise_moves_only_the_actors_positions(tmp_path):
-    """obs.obstacle_noise (state): the actor's obstacle positions are off by one offset per
-    episode, of about the configured size; the privileged critic's stay exact."""
-    from rmpl.memory import make_replay
-
-    extra = ("obs.obstacle_noise=0.02", "obs.obstacle_features=position", "obs.critic=privileged")
-    train(_cfg(*extra), tmp_path)
-    replay = make_replay(capacity=5000, prioritized=True, alpha=0.6, beta=0.4, batch_size=8)
-    replay.loads(tmp_path / load_checkpoint(tmp_path / "checkpoint.pt")["replay_dir"])
-    data = replay[:]
-    # CatTensors sorts its keys: ee_pos, ee_vel, goal_pos, goal_rel (12), then the obstacle
-    # slots (active, position, half extents, shape one-hot), obstacles_rel, q, qd
-    pos = slice(13, 16)
-    diff = data["observation"][:, pos] - data["critic_observation"][:, pos]
-    episodes = len(_episodes(tmp_path))
-    offsets = torch.unique(diff.round(decimals=5), dim=0)
-    assert 1 <= len(offsets) <= episodes + 1 and diff.abs().max() < 0.15
-    assert float(diff.abs().mean()) > 0.002  # ~ 0.02 * sqrt(2 / pi) = 1.6 cm per axis
-    # the size and shape are hidden from the actor, not from the critic
-    assert float(data["observation"][:, 16:22].abs().max()) == 0.0
-    assert float(data["critic_observation"][:, 16:19].abs().min()) > 0.0
-    for bad, msg in (
-        ("obs.obstacle_noise=-0.1", "must be a non-negative number"),
-        ("obs.obstacle_noise=abc", "must be a non-negative number"),
-    ):
-        with pytest.raises(UsageError, match=msg):
-            train(_cfg(bad), tmp_path / "bad")
-    with pytest.raises(UsageError, match="needs obs=state"):
-        train(_cfg("obs.obstacle_noise=0.02", experiment="rpl_single"), tmp_path / "bad")
-    assert not (tmp_path / "bad" / "checkpoint.pt").exists()
-
-
 def test_extend_a_finished_run_past_its_end(tmp_path):
     """trainer.extend_from: the short run's checkpoint, replay and history continue to the new
     budget; the short run is left as it was; wrong settings stop before anything is copied."""

@@ -451,7 +451,12 @@ def test_transform_on_the_real_env():
 # -- cache keys -------------------------------------------------------------------------------
 def test_cache_key_covers_training_settings_and_dataset_key_only_the_images():
     from rmpl.env import TaskConfig
-    from rmpl.vision.cache import cache_dir, dataset_dir, vae_settings
+    from rmpl.settings import VisionSettings
+    from rmpl.vision.cache import cache_dir, dataset_dir
+    from rmpl.vision.cache import vae_settings as typed
+
+    def vae_settings(task, vision: dict):  # from a vision config, as the entry points decode it
+        return typed(task, VisionSettings.from_dict(vision))
 
     base = {"latent_dim": 16, "beta_max": 1.0, "anneal_steps": 1000, "epochs": 15,
             "batch_size": 128, "lr": 1e-3, "dataset_size": 30000, "episode_length": 20,
@@ -496,14 +501,14 @@ def test_mlp_probe_reads_what_a_linear_probe_cannot():
 
 def test_reprobe_reproduces_the_pretrain_split_and_adds_mlp_probes(tmp_path):
     from rmpl.pretrain import pretrain
-    from rmpl.settings import task_config
+    from rmpl.settings import VisionSettings, task_config
     from rmpl.vision.cache import vae_settings
     from rmpl.vision.probe import reprobe
 
     with initialize_config_dir(config_dir=CONF, version_base="1.3"):
         cfg = compose("config", overrides=["debug=smoke", "vision.dataset_size=256"])
     task = task_config(OmegaConf.to_container(cfg.env, resolve=True), pixels=True)
-    vision = {**OmegaConf.to_container(cfg.vision, resolve=True), "num_threads": 1}
+    vision = VisionSettings.from_dict({**OmegaConf.to_container(cfg.vision), "num_threads": 1})
     settings = vae_settings(task, vision)
     first = pretrain(task, OmegaConf.to_container(cfg.rmp, resolve=True), vision,
                      out_dir=tmp_path / "vae", settings=settings, progress=False)  # fmt: skip

@@ -29,7 +29,7 @@ LINKS = [f"panda_link{i}" for i in range(8)]
 
 def make_test_env(seed: int = 0):
     cfg = TaskConfig(num_obstacles=1, horizon=HORIZON, image_size=64, pixels=True)
-    return make_stack(cfg, rmp={"baseline": True}, obs_kind="state", relative=True, seed=seed)
+    return make_stack(cfg, rmp={"baseline": True}, seed=seed)
 
 
 def residual(t: int) -> torch.Tensor:

@@ -159,6 +159,7 @@ def env_step_ms(steps: int = 200, **overrides) -> tuple[float, float] | None:
 
 def _stack(pixels: bool):
     from rmpl.env import TaskConfig
+    from rmpl.settings import ObsSettings
     from rmpl.stack import make_stack
 
     vae = None
@@ -166,10 +167,8 @@ def _stack(pixels: bool):
         from rmpl.vision.vae import BetaVAE
 
         vae = BetaVAE(image_size=64, latent_dim=32).eval()
-    return make_stack(
-        TaskConfig(pixels=pixels), rmp={"baseline": True}, relative=False, vae=vae,
-        obs_kind="vision" if pixels else "state",
-    )  # fmt: skip
+    obs = ObsSettings(kind="vision" if pixels else "state")
+    return make_stack(TaskConfig(pixels=pixels), rmp={"baseline": True}, obs=obs, vae=vae)
 
 
 def update_after_env_ms(updater: TD3Updater, replay, steps: int = 200) -> float | None:
@@ -216,10 +215,11 @@ def label_ms(n: int = 100) -> float | None:
     try:
         from rmpl.demo import OracleResidual
         from rmpl.env import TaskConfig
+        from rmpl.settings import ObsSettings
         from rmpl.stack import make_stack
 
-        env = make_stack(TaskConfig(pixels=False), rmp={"baseline": True}, obs_kind="state",
-                         relative=False)  # fmt: skip
+        obs = ObsSettings(kind="state")
+        env = make_stack(TaskConfig(pixels=False), rmp={"baseline": True}, obs=obs)
         teacher = OracleResidual({"baseline": True, "action_scale": 1.0})
         td = env.reset()
         cpu = []

@@ -7,10 +7,10 @@
     vae_train_images_per_s_{1thread,2threads}   training throughput at batch 128 (train_vae
                                  uses 2 threads by default; on a busy machine 1 is faster)
     set_cnn_latency_b1_ms        median ms of the set perception (rmpl.perception.set_cnn, 3
-                                 slots) on one image: eval.readout=set_cnn runs it once per
+                                 slots) on one image: obs.deploy.source=set_cnn runs it once per
                                  episode (target <= 2, as a reading at every step would need)
     set_cnn_train_images_per_s   its training throughput at batch 128, one thread (how long
-                                 eval.perception.epochs take: epochs * 0.8 * scenes / this)
+                                 obs.deploy.cnn.epochs take: epochs * 0.8 * scenes / this)
 
 Weights are random with non-trivial BatchNorm statistics: the cost does not depend on them.
 """

@@ -38,7 +38,7 @@ def run(quick: bool = False) -> dict[str, Metric]:
 
     steps = 100 if quick else 400
     task = TaskConfig(num_obstacles=0, horizon=10_000, image_size=64, pixels=True)
-    env = make_stack(task, rmp={"baseline": True}, obs_kind="state", relative=True, seed=0)
+    env = make_stack(task, rmp={"baseline": True}, seed=0)
     _episode(env, 20)
     base = _episode(env, steps)
     with tempfile.TemporaryDirectory() as d:

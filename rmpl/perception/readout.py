@@ -9,11 +9,11 @@ the pretraining collection recorded, fitted once per VAE and obstacle count and 
 
 ``W_g`` is fitted on every image of the collection, ``W_s`` on the images that hold exactly
 the training task's obstacle counts and have slot ``s`` filled (the slot means the same there as
-in training). With ``padding`` (``ordered`` or ``repeat``; ``eval.readout=padded``) every slot is
+in training). With ``padding`` (``ordered`` or ``repeat``; ``obs.deploy.source=padded``) every slot is
 instead fitted on every image with 1 to n obstacles, an empty slot's label being a copy of a
 present obstacle (:func:`padded_labels`), so that on fewer obstacles than slots the readout aims
 its spare slots at obstacles that are there rather than at the positions a 3-obstacle scene would
-have (session 17's phantom slots, docs/learning.md)::
+have (phantom slots)::
 
     obstacles_hat_s = W_s^T [z, 1] ~ p_src(s)     src: rmpl.perception.slots.ordered_sources or padding_sources
 
@@ -21,7 +21,7 @@ The privileged labels enter pretraining only, as for the position head (``vision
 at run time the readout sees nothing but z. Because it is linear in z, it adds no information:
 it hands the actor the positions in the form the state policy uses, together with the offsets
 from the end effector ``goal_hat - x`` and ``obstacles_hat_s - x`` (:class:`LatentReadoutTransform`),
-which were worth 12 points to the state policy (docs/learning.md, Session 6, ``norel``).
+which were worth 12 points of success to the state policy.
 
 Held-out quality: the fit is scored first on held-out scenes (an 80/20 split by scene, the
 rms error per output in metres, ``metrics``), then refitted on all images.
@@ -44,12 +44,10 @@ from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
 from rmpl.errors import UsageError
-from rmpl.perception.slots import ordered_sources, padding_sources, repeat_padding
+from rmpl.perception.slots import ordered_sources, padding_sources
 from rmpl.vision.probe import ridge_fit, ridge_predict
 
 FORMAT = "rmpl-latent-readout"
-# PerceivedObstacles: the depth margin's row on both sides of the position, or only nearer the camera
-DEPTH_SIDES = ("both", "near")
 PADDINGS = ("ordered", "repeat")  # labels of empty slots in a padded fit (padded_labels)
 
 
@@ -118,7 +116,7 @@ def _rms(y: torch.Tensor, yhat: torch.Tensor) -> float:
 
 def held_out_scenes(groups: torch.Tensor, holdout: float = 0.2) -> torch.Tensor:
     """(N,) bool: the images of a ``holdout`` share of the scenes (``groups``: scene ids), drawn
-    with seed 0 -- the held-out split of :func:`fit_readout` and of the readout studies."""
+    with seed 0 -- the held-out split of :func:`fit_readout` and of the set CNN."""
     scenes = torch.unique(groups)
     perm = scenes[torch.randperm(len(scenes), generator=torch.Generator().manual_seed(0))]
     return torch.isin(groups, perm[: int(len(perm) * holdout)])
@@ -250,7 +248,7 @@ class LatentReadoutTransform(Transform):
     """``z``, ``ee_pos`` -> ``goal_hat`` (3), ``obstacles_hat`` (3 n), ``goal_hat_rel`` =
     goal_hat - x (3), ``obstacles_hat_rel`` = obstacles_hat_s - x (3 n).
 
-    ``truth=True`` (a diagnostic, ``eval.readout=truth``): the same keys from the simulator's
+    ``truth=True`` (the diagnostic ``eval.privileged=positions``): the same keys from the simulator's
     ``goal_pos`` and obstacle slots instead of the readout (empty slots read 0), so that a
     policy trained on the readout can be evaluated with perfect perception of the positions
     (z itself still comes from the image). With ``truth`` the actor can also *train* on the
@@ -261,20 +259,13 @@ class LatentReadoutTransform(Transform):
     mostly such a per-scene bias (the same scene reads the same), so a policy trained on truth
     plus this offset has seen errors of the size it meets when deployed on the readout.
 
-    ``padding`` (truth only): what the empty slots read -- ``zeros`` (the env's empty slots, at
-    the origin), ``repeat`` (a copy of a present obstacle, cycling, :func:`rmpl.perception.slots.padding_sources`,
-    as the state policies use) or ``ordered`` (:func:`rmpl.perception.slots.ordered_sources`: copies that keep
-    the slots' order along the segment). The same world either way; which form a policy trained
-    on 3 obstacles reads best on fewer is what ``eval.readout=truth_repeat|truth_ordered`` measures.
-
-    ``hold`` (readout only; ``eval.readout=first``, for static scenes): the positions are read
+    ``hold`` (readout only; ``obs.deploy.hold``, for static scenes): the positions are read
     once, from z at the episode's first observation (the arm in its start pose), and held for
     the episode; the offsets from the hand still follow x. The readout's error grows once the
-    arm moves (docs/learning.md, Session 11); a static obstacle does not.
+    arm moves; a static obstacle does not.
 
     ``readout`` may instead be a :class:`rmpl.perception.set_cnn.SetPerception`, which reads
-    the image (its ``in_key``, ``"pixels"``) rather than z (``eval.readout=set_cnn``, with
-    ``hold``)."""
+    the image (its ``in_key``, ``"pixels"``) rather than z (``obs.deploy.source=set_cnn``)."""
 
     OUT = ("goal_hat", "obstacles_hat", "goal_hat_rel", "obstacles_hat_rel")
 
@@ -285,10 +276,7 @@ class LatentReadoutTransform(Transform):
         noise: float = 0.0,
         seed: int = 0,
         hold: bool = False,
-        padding: str = "zeros",
     ):
-        if padding not in ("zeros", "repeat", "ordered") or (padding != "zeros" and not truth):
-            raise ValueError(f"readout padding {padding!r}: zeros, or repeat|ordered with truth")
         if noise < 0 or (noise > 0 and not truth):
             raise ValueError(f"readout noise {noise} needs truth=True and must be >= 0")
         if hold and truth:
@@ -300,7 +288,6 @@ class LatentReadoutTransform(Transform):
         super().__init__(in_keys=ins, out_keys=list(self.OUT))
         self.readout = readout.float()  # cast once, not at every step
         self.truth = bool(truth)
-        self.padding = padding
         self.noise = float(noise)
         self.gen = torch.Generator().manual_seed(int(seed))
         self.offset = torch.zeros(1 + readout.num_slots, 3)  # goal, then the obstacle slots
@@ -313,11 +300,6 @@ class LatentReadoutTransform(Transform):
         if self.truth:
             goal = td.get("goal_pos")
             ob = td.get("obstacles").unflatten(-1, (MAX_OBSTACLES, OBSTACLE_FEATURES))
-            if self.padding != "zeros":
-                fn = padding_sources if self.padding == "repeat" else ordered_sources
-                ob = repeat_padding(ob.flatten(-2), fn(ob[..., 0] > 0.5)).unflatten(
-                    -1, ob.shape[-2:]
-                )
             present = ob[..., :n, :1]
             goal = goal + self.offset[0].to(goal)
             obst = ((ob[..., :n, 1:4] + self.offset[1:].to(goal)) * present).flatten(-2)
@@ -353,15 +335,15 @@ class PerceivedObstacles(Transform):
     """``obstacles_hat`` (3 n) -> ``obstacles_perceived`` (the env's obstacle-state layout,
     rows of ``[active, position, half extents, one-hot shape]``): each readout slot as a sphere
     of a fixed ``radius`` at the position read off z, for the analytic collision leaf
-    (:mod:`rmpl.rmp.collision`) to avoid what the camera saw (``eval.collision_leaf=readout``;
+    (:mod:`rmpl.rmp.collision`) to avoid what the camera saw (``eval.collision_leaf=perceived``;
     not the paper's), or for the clearance features (:class:`rmpl.obs.ClearanceFeatures`). The
     readout gives no size or shape, so every slot is the same sphere::
 
         obstacles_perceived_s = [1, obstacles_hat_s, radius (3), one-hot(sphere)]   s < n
         obstacles_perceived_s = 0                                                    s >= n
 
-    ``depth_margin`` ``L`` (m; ``eval.depth_margin``, a deployment margin): a single camera
-    places an object worst along its own ray (sessions 25 and 27, docs/results.md), so each
+    ``depth_margin`` ``L`` (m; ``obs.deploy.depth_margin``, a deployment margin): a single camera
+    places an object worst along its own ray, so each
     slot instead becomes a row of ``m`` spheres along the ray from the camera ``c`` through
     ``p_hat``, out to ``L`` on either side::
 
@@ -373,9 +355,6 @@ class PerceivedObstacles(Transform):
     ``[p_hat - L u, p_hat + L u]`` and contains every point of it deeper than
     ``radius - sqrt(radius^2 - s^2 / 4) <= 0.032 radius``, so a distance to the row is the
     capsule's distance to within that (tests/test_readout.py). ``L = 0`` is the single sphere.
-    ``depth_side="near"`` keeps only the half of the row towards the camera (``t_j`` from ``-L``
-    to 0, ``m = ceil(2 L / radius) + 1``, the same spacing bound): a margin for a perception that
-    reads obstacles too deep, not too shallow (``eval.depth_side``; session 33).
     The rows are the slots' ``m`` spheres in slot order, zero-padded to at least
     ``MAX_OBSTACLES`` rows (consumers read ``(-1, OBSTACLE_FEATURES)``).
     """
@@ -387,7 +366,6 @@ class PerceivedObstacles(Transform):
         out_key: str = "obstacles_perceived",
         depth_margin: float = 0.0,
         camera_pos=None,
-        depth_side: str = "both",
     ):
         from rmpl.env.scene import Arena
         from rmpl.env.task import MAX_OBSTACLES
@@ -397,18 +375,15 @@ class PerceivedObstacles(Transform):
                 f"perceived obstacles: {num_slots} slots of radius {radius} m, depth margin "
                 f"{depth_margin} m"
             )
-        if depth_side not in DEPTH_SIDES:
-            raise ValueError(f"depth side {depth_side!r}: one of {', '.join(DEPTH_SIDES)}")
         super().__init__(in_keys=["obstacles_hat"], out_keys=[out_key])
         self.num_slots, self.radius = int(num_slots), float(radius)
         self.depth_margin = float(depth_margin)
         half = math.ceil(2 * self.depth_margin / self.radius)
-        self.per_slot = (2 * half if depth_side == "both" else half) + 1
+        self.per_slot = 2 * half + 1
         self.rows = max(MAX_OBSTACLES, self.num_slots * self.per_slot)
         cam = Arena.FRONT_CAM_POS if camera_pos is None else camera_pos
         self.register_buffer("camera_pos", torch.as_tensor(cam, dtype=torch.float32))
-        far = self.depth_margin if depth_side == "both" else 0.0
-        t = torch.linspace(-self.depth_margin, far, self.per_slot)
+        t = torch.linspace(-self.depth_margin, self.depth_margin, self.per_slot)
         self.register_buffer("ray_steps", t if self.per_slot > 1 else torch.zeros(1))
 
     def centres(self, pos: torch.Tensor) -> torch.Tensor:
@@ -468,7 +443,7 @@ def _exit_usage(msg: str):
 
 
 def vae_and_collection(vae_dir: Path) -> tuple:
-    """(vae, collection dict, its folder) of a VAE folder: the command-line studies' input; a
+    """(vae, collection dict, its folder) of a VAE folder: the input of :func:`main`; a
     missing or unreadable VAE exits with one line and code 2."""
     from rmpl.vision.cache import dataset_dir
     from rmpl.vision.dataset import load_dataset

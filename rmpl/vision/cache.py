@@ -18,11 +18,13 @@ import json
 import random
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import asdict
 from pathlib import Path
 
 from rmpl.env import TaskConfig
 from rmpl.env.scene import Arena
 from rmpl.errors import UsageError
+from rmpl.settings import VisionSettings
 
 VAE_ROOT = Path("outputs") / "vae"
 
@@ -64,14 +66,12 @@ TRAIN_DEFAULTS = {
 OPTIONAL_DEFAULTS = {"label_weight": 0.0}
 
 
-def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
+def vae_settings(task: TaskConfig, vision: VisionSettings, seed: int = 0) -> dict:
     """What the cache key hashes (module docstring), from the env and the ``vision`` settings."""
     if task.image_size % 32:
         raise UsageError(
             f"env.image_size={task.image_size}: the beta-VAE needs a multiple of 32 (64 or 128)"
         )
-    if int(vision["latent_dim"]) < 1:
-        raise UsageError(f"vision.latent_dim={vision['latent_dim']} must be a positive integer")
     keep = (
         "latent_dim",
         "beta_max",
@@ -84,7 +84,7 @@ def vae_settings(task: TaskConfig, vision: dict, seed: int = 0) -> dict:
         "ou_theta",
         "ou_sigma",
     )
-    vision = {**TRAIN_DEFAULTS, **vision}
+    vision = {**TRAIN_DEFAULTS, **asdict(vision)}
     if vision["recon_weight"] in (None, "none") or float(vision["weight_scale"]) == 0:
         # all of these are the plain loss: one key
         vision.update(recon_weight="none", weight_scale=0.0, weight_threshold=0.1)

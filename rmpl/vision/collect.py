@@ -30,7 +30,7 @@ from rmpl.env import MAX_OBSTACLES, OBSTACLE_FEATURES, TaskConfig
 def collect_brownian(
     task: TaskConfig,
     *,
-    rmp: dict,
+    rmp,
     size: int,
     episode_length: int,
     seed: int,
@@ -40,10 +40,13 @@ def collect_brownian(
     counts: tuple[int, ...] | list[int] | None = None,
 ) -> TensorDict:
     """Collect ``size`` images with labels; obstacle counts cycle through ``counts`` (default
-    1..3). With ``episode_length=1`` each image is a new scene, the arm at its start pose."""
+    1..3). With ``episode_length=1`` each image is a new scene, the arm at its start pose.
+    ``rmp``: the tree (:class:`rmpl.settings.RmpSettings` or a dict), always with the baseline."""
+    from rmpl.settings import ObsSettings, RmpSettings
     from rmpl.stack import make_stack
 
-    rmp = {**rmp, "baseline": True}
+    rmp = replace(RmpSettings.of(rmp), baseline=True)
+    obs = ObsSettings(kind="state")
     counts = list(range(1, MAX_OBSTACLES + 1)) if counts is None else [int(c) for c in counts]
     if not counts or any(not 1 <= c <= MAX_OBSTACLES for c in counts):
         raise ValueError(f"obstacle counts {counts}: each in 1..{MAX_OBSTACLES}")
@@ -57,7 +60,7 @@ def collect_brownian(
             horizon=episode_length,
             end_on_success=False,
         )
-        envs[n] = make_stack(t, rmp=rmp, obs_kind="state", relative=False, seed=seed * 10 + n)
+        envs[n] = make_stack(t, rmp=rmp, obs=obs, seed=seed * 10 + n)
     H = task.image_size
     cols = {
         "pixels": torch.zeros(size, H, H, 3, dtype=torch.uint8),

@@ -4,13 +4,16 @@
   like ``-m seed=range(A,B+1)``; it composes with other sweeps (``experiment=a,b seed=0..4``).
 * Bad input (a malformed range, an unknown experiment, an impossible setting) ends the program
   with one line on stderr naming the setting and exit code 2 (:func:`fail`).
-* :func:`run_entry` wraps a Hydra main so that those errors never print a traceback; a sweep
-  checks the env settings of all its jobs before it launches any (:func:`precheck_sweep`), so a
-  bad one fails the same way under every launcher (joblib, submitit_local, submitit_slurm).
+* :func:`run_entry` wraps a Hydra main so that those errors never print a traceback; every job's
+  config is composed and its typed settings checked before Hydra launches any (:func:`precheck`),
+  so a misspelt key or a bad setting fails the same way under every launcher (joblib,
+  submitit_local, submitit_slurm); a sweep of more than :data:`SWEEP_LIMIT` jobs needs
+  ``sweep_limit=N``.
 """
 
 from __future__ import annotations
 
+import math
 import re
 import sys
 import warnings
@@ -166,14 +169,18 @@ register_resolvers()  # module level too: a process that composes rmpl's config 
 
 
 def run_entry(hydra_main: Callable[[], object], job_name: str | None = None) -> None:
-    """Run a ``@hydra.main`` function with range expansion and one-line errors."""
+    """Run a ``@hydra.main`` function with range expansion and one-line errors: a malformed
+    range, an unknown experiment, key or option, a sweep above its limit (:func:`sweep_limit`)
+    or a bad setting of any job (:func:`precheck`) stops before Hydra starts."""
     register_resolvers()
     try:
-        argv = expand_ranges(quote_paths(sys.argv[1:]))
+        given, limit = take_sweep_limit(quote_paths(sys.argv[1:]))
+        argv = expand_ranges(given)
         check_experiment_names(argv)
+        check_sweep_size(argv, limit, given)
     except UsageError as e:
         fail(str(e))
-    precheck_sweep(argv)
+    precheck(argv)
     if job_name and not any(a.startswith("hydra.job.name=") for a in argv):
         argv = with_override(argv, f"hydra.job.name={job_name}")
     sys.argv = [sys.argv[0], *argv]
@@ -183,35 +190,131 @@ def run_entry(hydra_main: Callable[[], object], job_name: str | None = None) -> 
         fail(str(e))
 
 
-def precheck_sweep(argv: list[str]) -> None:
-    """A sweep stops on an impossible env setting of any of its jobs before it launches one
-    (one line, exit 2), whatever the launcher: a SLURM array is not queued to fail job by job.
+SWEEP_LIMIT = 1000  # jobs a sweep may launch without an explicit sweep_limit=N
 
-    Only what Hydra can compose is checked (the env config of every job, as
-    :func:`rmpl.settings.task_config` builds it); anything else is left to Hydra and to the jobs.
-    """
+
+def take_sweep_limit(argv: list[str]) -> tuple[list[str], int]:
+    """(``argv`` without ``sweep_limit=N``, the limit): how many jobs a sweep may launch
+    (default :data:`SWEEP_LIMIT`). A command-line setting only: it is not a setting of the runs,
+    so it never enters a run's directory name or config."""
+    out, limit = [], SWEEP_LIMIT
+    for arg in argv:
+        if arg.startswith("sweep_limit="):
+            v = arg.split("=", 1)[1]
+            if not re.fullmatch(r"\d+", v) or int(v) < 1:
+                raise UsageError(f"sweep_limit={v} must be a positive integer (jobs)")
+            limit = int(v)
+        else:
+            out.append(arg)
+    return out, limit
+
+
+def _overrides(argv: list[str]) -> list[str]:
+    """The config overrides of ``argv`` (not flags, not Hydra's own settings)."""
+    return [a for a in argv if "=" in a and not a.startswith(("-", "hydra.", "hydra/"))]
+
+
+def count_jobs(argv: list[str]) -> int:
+    """How many jobs the overrides of ``argv`` launch (the product of their sweeps' sizes),
+    counted without listing them; 1 without ``-m``."""
     if not any(a in ("-m", "--multirun") for a in argv):
-        return
-    overrides = [a for a in argv if "=" in a and not a.startswith(("-", "hydra.", "hydra/"))]
-    try:
-        from hydra import compose, initialize_config_dir
-        from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-        from hydra.core.override_parser.overrides_parser import OverridesParser
-
-        parsed = OverridesParser.create().parse_overrides(overrides)
-        jobs = BasicSweeper.split_arguments(parsed, max_batch_size=None)[0]
-        envs = {}
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            for job in jobs:
-                env = to_container(compose("config", overrides=list(job)).env)
-                envs.setdefault(repr(sorted(env.items())), env)
-    except Exception:  # noqa: BLE001 - Hydra reports what it cannot parse or compose itself
-        return
-    from rmpl.settings import task_config
+        return 1
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.core.override_parser.types import ChoiceSweep, RangeSweep
 
     try:
-        for env in envs.values():
-            task_config(env, pixels=False)
+        parsed = OverridesParser.create().parse_overrides(_overrides(argv))
+    except Exception:  # noqa: BLE001 - precheck reports what Hydra cannot parse
+        return 1
+    n = 1
+    for o in parsed:
+        v = o.value() if o.is_sweep_override() else None
+        if isinstance(v, RangeSweep):
+            n *= max(0, math.ceil((v.stop - v.start) / v.step)) if v.step else 0
+        elif isinstance(v, ChoiceSweep):
+            n *= len(v.list)
+    return n
+
+
+def check_sweep_size(argv: list[str], limit: int, given: list[str] | None = None) -> None:
+    """A sweep of more than ``limit`` jobs (default :data:`SWEEP_LIMIT`) stops with one line:
+    ``seed=0..100000`` is more likely a typo than a plan; ``sweep_limit=N`` allows N. ``given``:
+    the arguments as typed (before :func:`expand_ranges`), for the message."""
+    n = count_jobs(argv)
+    if n > limit:
+        sweeps = " ".join(
+            a for a in (given or argv)
+            if "=" in a and (_RANGE.match(a) or _is_sweep_value(a.split("=", 1)[1]))
+        )  # fmt: skip
+        raise UsageError(
+            f"{sweeps}: {n} jobs, more than the limit of {limit}; to launch them, add "
+            f"sweep_limit={n}"
+        )
+
+
+# settings that are gone, and where their meaning went (a one-line hint in place of Hydra's)
+RETIRED = {
+    "eval.readout": "the deployed perception is the run's obs.deploy (rmpl.eval reads it from "
+    "the run); the simulator's positions are eval.privileged=positions",
+    "eval.perception": "the set CNN's settings are the run's obs.deploy.cnn",
+    "eval.depth_margin": "the depth margin is the run's obs.deploy.depth_margin",
+    "eval.depth_side": "the depth margin's row lies on both sides (obs.deploy.depth_margin)",
+    "eval.clearance_radius": "the spheres' radius is the run's obs.clearance_radius",
+    "eval.obstacle_noise": "it was removed",
+    "obs.obstacle_noise": "it was removed",
+}
+
+
+def composition_error(e: Exception, defaults: dict) -> str:
+    """One line for a Hydra composition error: an unknown key (with the nearest known one), an
+    unknown option of a group (with the known ones), else the first line of Hydra's message."""
+    import difflib
+
+    msg = str(e).strip()
+    m = re.search(r"Could not override '([^']+)'", msg)
+    if m and "not in struct" in str(e.__cause__):
+        key = m[1]
+        for old, hint in RETIRED.items():
+            if key == old or key.startswith(old + "."):
+                return f"{key} is no longer a setting: {hint}"
+        near = difflib.get_close_matches(key, list(defaults), n=1, cutoff=0.6)
+        return f"{key} is not a setting" + (f"; did you mean {near[0]}?" if near else "")
+    m = re.search(r"Could not find '([^'/]+)/([^']+)'", msg)
+    if m:
+        known = re.findall(r"^\t(\S+)$", msg.split("Config search path")[0], flags=re.M)
+        return f"{m[1]}={m[2]} is unknown; known: {', '.join(known)}"
+    return msg.splitlines()[0]
+
+
+def precheck(argv: list[str]) -> None:
+    """Every job's config is composed and its settings checked (:func:`rmpl.settings.check_config`)
+    before Hydra launches one: a misspelt key or option and an impossible setting end with one
+    line and exit 2, whatever the launcher (a SLURM array is not queued to fail job by job)."""
+    from hydra import compose, initialize_config_dir
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    from rmpl.settings import check_config
+
+    overrides = _overrides(argv)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        try:
+            if any(a in ("-m", "--multirun") for a in argv):
+                parsed = OverridesParser.create().parse_overrides(overrides)
+                jobs = BasicSweeper.split_arguments(parsed, max_batch_size=None)[0]
+            else:
+                jobs = [overrides]
+            cfgs = [compose("config", overrides=list(job)) for job in jobs]
+        except HydraException as e:
+            fail(composition_error(e, flatten(to_container(compose("config")))))
+    try:
+        seen = set()
+        for cfg in cfgs:
+            key = repr(to_container(cfg))
+            if key not in seen:
+                seen.add(key)
+                check_config(cfg)
     except bad_input() as e:
         fail(str(e))
 

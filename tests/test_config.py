@@ -23,17 +23,17 @@ def _compose(*overrides):
 @pytest.mark.parametrize("name", EXPERIMENTS)
 def test_every_experiment_composes(name):
     cfg = _compose(f"experiment={name}")
-    assert cfg.name == name
-    assert cfg.obs.kind == ("state" if name.endswith("_state") else "vision")
+    assert cfg.name == name and cfg.obs.kind == "vision"
+    assert _compose(f"experiment={name}", "obs=state").obs.kind == "state"
     assert 0 <= cfg.env.num_obstacles <= 3
     smoke = _compose(f"experiment={name}", "debug=smoke")
     assert smoke.trainer.total_steps < cfg.trainer.total_steps
     assert smoke.trainer.demo_cap <= 200 and smoke.trainer.bc_cap <= 20
 
 
-def test_paper_experiment_has_the_papers_hyperparameters():
-    """Appendix A.2 table + Sec. 4: what rpl_single_paper must keep."""
-    c = _compose("experiment=rpl_single_paper")
+def test_paper_recipe_has_the_papers_hyperparameters():
+    """Appendix A.2 table + Sec. 4: what recipe=paper must keep (the latent in the actor)."""
+    c = _compose("experiment=rpl_single", "recipe=paper")
     assert c.algo.policy_noise == 0.2
     assert c.env.horizon == 400
     assert (c.algo.sigma_init, c.algo.sigma_end) == (0.5, 0.3)
@@ -49,118 +49,39 @@ def test_paper_experiment_has_the_papers_hyperparameters():
         -1.6,
         0.75,
     )
-    assert c.rmp.ctrl_cost == 0.05 and c.rmp.baseline is True
+    assert c.rmp.ctrl_cost == 0.05 and c.rmp.baseline is True and c.rmp.action_scale == 3.0
     assert c.obs.kind == "vision" and c.env.num_obstacles == 1
+    assert c.obs.readout is False and c.obs.critic == "same"  # perception=latent
 
 
-@pytest.mark.parametrize("suffix", ["", "_state"])
-def test_vl_differs_from_rpl_only_in_the_baseline_and_the_ramp(suffix):
-    rpl, vl = _compose(f"experiment=rpl_single{suffix}"), _compose(f"experiment=vl_single{suffix}")
-    assert rpl.rmp.baseline and not vl.rmp.baseline
-    for group in ("env", "obs"):
-        assert rpl[group] == vl[group], group
-    # each method with its better setting of the ramp (docs/learning.md): on for RPL, off for VL
-    diff = {(g, k) for g in ("algo", "trainer") for k in rpl[g] if rpl[g][k] != vl[g].get(k)}
-    assert diff == {("algo", "q_weight_ramp"), ("trainer", "critic_warmup_updates")}
-    assert rpl.algo.q_weight_ramp > 0 and vl.algo.q_weight_ramp == 0
+def test_vl_differs_from_rpl_only_in_the_baseline():
+    for obs in ("vision", "state"):
+        rpl = _compose("experiment=rpl_single", f"obs={obs}")
+        vl = _compose("experiment=vl_single", f"obs={obs}")
+        assert rpl.rmp.baseline and not vl.rmp.baseline
+        for group in ("env", "obs", "algo", "trainer", "vision", "eval"):
+            assert rpl[group] == vl[group], group
+        assert {k for k in rpl.rmp if rpl.rmp[k] != vl.rmp[k]} == {"baseline"}
 
 
-def test_position_head_experiment_changes_only_the_vae():
-    """rpl_single_head = rpl_single with a different VAE (shadows, position head, 10-step
-    collection episodes): the same policy, task and training; its VAE key differs."""
-    from rmpl.config import to_container
-    from rmpl.settings import task_config
+def test_the_readout_perception_changes_the_vae_and_the_actors_input():
+    """perception=readout against the paper's latent: a VAE of its own (shadows, position head,
+    10-step collection episodes) and the readout with the privileged critic."""
+    from rmpl.settings import VisionSettings, task_config
     from rmpl.vision.cache import cache_dir, vae_settings
 
-    base, head = _compose("experiment=rpl_single"), _compose("experiment=rpl_single_head")
-    for group in ("obs", "rmp", "algo", "trainer", "eval"):
+    base = _compose("experiment=rpl_single", "perception=latent")
+    head = _compose("experiment=rpl_single", "perception=readout")
+    for group in ("rmp", "algo", "trainer", "eval"):
         assert base[group] == head[group], group
     env_diff = {k for k in base.env if base.env[k] != head.env[k]}
     vis_diff = {k for k in base.vision if base.vision[k] != head.vision.get(k)}
     assert env_diff == {"shadows"} and vis_diff == {"label_weight", "episode_length"}
-    sb = vae_settings(task_config(to_container(base.env), pixels=True), to_container(base.vision))
-    sh = vae_settings(task_config(to_container(head.env), pixels=True), to_container(head.vision))
+    sb = vae_settings(task_config(base.env, pixels=True), VisionSettings.from_cfg(base))
+    sh = vae_settings(task_config(head.env, pixels=True), VisionSettings.from_cfg(head))
     assert sh["shadows"] and sh["label_weight"] == 100.0 and sh["episode_length"] == 10
     assert cache_dir(sb) != cache_dir(sh)
-
-
-def test_rpl_single_readout_is_rpl_single_head_with_the_readout_and_the_privileged_critic():
-    head, ro = _compose("experiment=rpl_single_head"), _compose("experiment=rpl_single_readout")
-    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
-        assert head[group] == ro[group], group
-    assert {k for k in head.obs if head.obs[k] != ro.obs[k]} == {"critic", "readout"}
-    assert ro.obs.critic == "privileged" and ro.obs.readout is True
-
-
-def test_rpl_single_readout_truth_trains_on_noisy_true_positions():
-    ro, tr = (
-        _compose("experiment=rpl_single_readout"),
-        _compose("experiment=rpl_single_readout_truth"),
-    )
-    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
-        assert ro[group] == tr[group], group
-    assert {k for k in ro.obs if ro.obs[k] != tr.obs[k]} == {"readout_train", "readout_noise"}
-    assert tr.obs.readout_train == "truth" and tr.obs.readout_noise == 0.02
-    assert ro.obs.readout_train == "latent" and ro.obs.readout_noise == 0.0
-
-
-def test_seen_shapes_readout_truth_is_experiment_a_recipe_on_the_seen_shapes():
-    """Experiment C with the session-10 recipe: rpl_single_readout_truth but for the shapes;
-    its evaluation twin changes only the shapes (to the unseen cylinder) and names its runs."""
-    a = _compose("experiment=rpl_single_readout_truth")
-    c = _compose("experiment=rpl_seen_shapes_readout_truth")
-    u = _compose("experiment=generalize_unseen_readout_truth")
-    for group in ("vision", "obs", "rmp", "algo", "trainer", "eval"):
-        assert a[group] == c[group] == u[group], group
-    assert {k for k in a.env if a.env[k] != c.env[k]} == {"obstacle_shapes"}
-    assert {k for k in c.env if c.env[k] != u.env[k]} == {"obstacle_shapes"}
-    assert sorted(c.env.obstacle_shapes) == ["cuboid", "sphere"]
-    assert list(u.env.obstacle_shapes) == ["cylinder"]
-    assert u.eval_of == "rpl_seen_shapes_readout_truth"
-
-
-def test_multi_readout_truth_is_experiment_a_recipe_on_three_obstacles():
-    """Experiment B with the session-10 recipe: rpl_single_readout_truth but for the obstacle
-    count and B's budget; its evaluation twin only adds the counts 1-3 and names its runs."""
-    a = _compose("experiment=rpl_single_readout_truth")
-    b = _compose("experiment=rpl_multi_readout_truth")
-    g = _compose("experiment=generalize_counts_readout_truth")
-    for group in ("vision", "obs", "rmp", "algo"):
-        assert a[group] == b[group] == g[group], group
-    assert {k for k in a.env if a.env[k] != b.env[k]} == {"num_obstacles"}
-    assert b.env == g.env and b.env.num_obstacles == 3
-    assert b.trainer == _compose("experiment=rpl_multi").trainer
-    assert {k for k in b.eval if b.eval[k] != g.eval[k]} == {"obstacle_counts"}
-    assert list(g.eval.obstacle_counts) == [1, 2, 3]
-    assert g.eval_of == "rpl_multi_readout_truth"
-
-
-def test_the_clearance_image_policy_has_its_own_evaluation():
-    """generalize_counts_readout_clearance: rpl_multi_readout_truth_clearance's runs on 1-3
-    obstacles on the padded readout; nothing else differs from its training experiment."""
-    b = _compose("experiment=rpl_multi_readout_truth_clearance")
-    g = _compose("experiment=generalize_counts_readout_clearance")
-    for group in ("env", "vision", "obs", "rmp", "algo", "trainer"):
-        assert b[group] == g[group], group
-    assert b.obs.obstacle_features == "clearance" and b.obs.readout
-    assert {k for k in b.eval if b.eval[k] != g.eval[k]} == {"obstacle_counts", "readout"}
-    assert list(g.eval.obstacle_counts) == [1, 2, 3] and g.eval.readout == "padded"
-    assert g.eval_of == "rpl_multi_readout_truth_clearance"
-
-
-def test_c_with_clearance_changes_only_the_actors_obstacle_input():
-    """rpl_seen_shapes_readout_truth_clearance is C's session-10 recipe with the clearance
-    features; its evaluation twin changes only the shapes (to the unseen cylinder)."""
-    c = _compose("experiment=rpl_seen_shapes_readout_truth")
-    k = _compose("experiment=rpl_seen_shapes_readout_truth_clearance")
-    u = _compose("experiment=generalize_unseen_readout_clearance")
-    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
-        assert c[group] == k[group], group
-    assert {key for key in c.obs if c.obs[key] != k.obs[key]} == {"obstacle_features"}
-    assert k.obs.obstacle_features == "clearance" and k.obs == u.obs
-    assert {key for key in k.env if k.env[key] != u.env[key]} == {"obstacle_shapes"}
-    assert list(u.env.obstacle_shapes) == ["cylinder"]
-    assert u.eval_of == "rpl_seen_shapes_readout_truth_clearance"
+    assert head.obs.critic == "privileged" and head.obs.readout is True
 
 
 def test_generalization_experiments_evaluate_their_training_runs():
@@ -194,29 +115,28 @@ def test_malformed_seed_ranges_are_refused(bad):
     [
         (["experiment=nope"], "experiment=nope"),
         (["experiment=rpl_single", "seed=4..0"], "seed=4..0"),
-        (
-            ["experiment=rpl_single_state", "env.num_obstacles=5", "debug=smoke"],
-            "env.num_obstacles",
-        ),
-        (["experiment=rpl_single_state", "algo.batch_size=0", "debug=smoke"], "algo.batch_size"),
-        (["experiment=rpl_single_state", "algo.replay_size=-3", "debug=smoke"], "algo.replay_size"),
-        (
-            ["experiment=rpl_single_state", "algo.update_every=0", "debug=smoke"],
-            "algo.update_every",
-        ),
-        (
-            ["experiment=rpl_single_state", "algo.matmul_precision=fp16", "debug=smoke"],
-            "algo.matmul_precision",
-        ),
-        (
-            ["experiment=rpl_single_state", "env.obstacle_shapes=[cone]", "debug=smoke"],
-            "env.obstacle_shapes",
-        ),
+        (["env.num_obstacles=5"], "env.num_obstacles"),
+        (["algo.batch_size=0"], "algo.batch_size"),
+        (["algo.replay_size=-3"], "algo.replay_size"),
+        (["algo.update_every=0"], "algo.update_every"),
+        (["algo.matmul_precision=fp16"], "algo.matmul_precision"),
+        (["env.obstacle_shapes=[cone]"], "env.obstacle_shapes"),
+        (["seed=-1"], "seed=-1 must be a non-negative integer"),
+        (["seed=1.5"], "seed=1.5 must be a non-negative integer"),
+        (["threads=0"], "threads=0 must be a positive integer"),
+        (["trainer.totl_steps=5"], "trainer.totl_steps is not a setting; did you mean trainer.total_steps?"),
+        (["obs=lidar"], "obs=lidar is unknown; known: state, vision"),
+        (["eval.readout=truth"], "eval.readout is no longer a setting: the deployed perception is"),
+        (["obs=vision", "obs.deploy.cnn.seed=-1"], "obs.deploy.cnn.seed=-1 must be an integer >= 0"),
+        (["seed=0..100000"], "seed=0..100000: 100001 jobs, more than the limit of 1000; to launch them, add sweep_limit=100001"),
+        (["seed=0,1", "threads=0"], "threads=0"),  # a sweep checks every job before any runs
     ],
-)
+)  # fmt: skip
 def test_cli_bad_input_is_one_line_and_exit_2(args, word, tmp_path):
+    common = ["experiment=rpl_single", "obs=state", "debug=smoke", f"hydra.run.dir={tmp_path}/run",
+              f"hydra.sweep.dir={tmp_path}/sweep"]  # fmt: skip
     p = subprocess.run(
-        [sys.executable, "-m", "rmpl.train", *args, f"hydra.run.dir={tmp_path}/run"],
+        [sys.executable, "-m", "rmpl.train", *common, *args],
         cwd=ROOT, capture_output=True, text=True, timeout=120,
     )  # fmt: skip
     assert p.returncode == 2, p.stdout + p.stderr
@@ -229,8 +149,13 @@ def test_cli_bad_input_is_one_line_and_exit_2(args, word, tmp_path):
     "module, args, word",
     [
         ("rmpl.pretrain", ["env.image_size=48"], "env.image_size=48"),
-        ("rmpl.eval", ["experiment=rpl_single_state", "policy=magic"], "policy=magic"),
-        ("rmpl.eval", ["experiment=rpl_single_state", "eval.trials=0"], "eval.trials"),
+        ("rmpl.eval", ["experiment=rpl_single", "policy=magic"], "policy=magic"),
+        ("rmpl.eval", ["experiment=rpl_single", "eval.trials=0"], "eval.trials"),
+        (
+            "rmpl.eval",
+            ["experiment=rpl_single", "eval.scenes=test", "eval.trials=101"],
+            "eval.trials=101",
+        ),
     ],
 )
 def test_other_entry_points_bad_input(module, args, word, tmp_path):
@@ -261,22 +186,28 @@ def test_path_values_with_commas_and_equals_are_quoted():
     assert "-m" not in expand_ranges(quote_paths([run]))
 
 
-def test_multi_clearance_state_changes_only_the_actor_input_of_b_state():
-    """rpl_multi_clearance_state is rpl_multi_state with the actor on the clearance features and
-    the critic on the state the baseline's actor and critic read (nothing else changes)."""
-    b = _compose("experiment=rpl_multi_state")
-    c = _compose("experiment=rpl_multi_clearance_state")
-    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
-        assert b[group] == c[group], group
-    assert {k for k in b.obs if b.obs[k] != c.obs[k]} == {"obstacle_features", "critic"}
-    assert c.obs.obstacle_features == "clearance" and c.obs.critic == "privileged"
-    assert c.obs.obstacle_padding == b.obs.obstacle_padding == "repeat"
+def test_a_large_sweep_needs_an_explicit_limit():
+    from rmpl.config import check_sweep_size, count_jobs, take_sweep_limit
+
+    argv = expand_ranges(["experiment=rpl_single,vl_single", "seed=0..999", "rmp.action_scale=1,2"])
+    assert count_jobs(argv) == 4000 and count_jobs(["seed=3"]) == 1
+    with pytest.raises(UsageError, match="4000 jobs, more than the limit of 1000"):
+        check_sweep_size(argv, 1000)
+    rest, limit = take_sweep_limit(["seed=0..3999", "sweep_limit=4000"])
+    assert rest == ["seed=0..3999"] and limit == 4000  # not a setting of the runs
+    check_sweep_size(expand_ranges(rest), limit)
+    with pytest.raises(UsageError, match="sweep_limit=many must be a positive integer"):
+        take_sweep_limit(["sweep_limit=many"])
 
 
-def test_multi_readout_truth_clearance_changes_only_the_actor_input_of_b_images():
-    b = _compose("experiment=rpl_multi_readout_truth")
-    c = _compose("experiment=rpl_multi_readout_truth_clearance")
-    for group in ("env", "vision", "rmp", "algo", "trainer", "eval"):
-        assert b[group] == c[group], group
-    assert {k for k in b.obs if b.obs[k] != c.obs[k]} == {"obstacle_features"}
-    assert c.obs.obstacle_features == "clearance" and c.obs.clearance_radius == 0.06
+def test_settings_that_cannot_change_a_result_stay_out_of_the_run_directory(tmp_path):
+    """threads and vision.num_threads (how fast, not what) are not in the directory name."""
+    p = subprocess.run(
+        [sys.executable, "-m", "rmpl.eval", "experiment=rpl_single", "policy=zero",
+         "eval.trials=1", "env.horizon=5", "threads=2", "vision.num_threads=1",
+         "trainer.progress=false"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert p.returncode == 0, p.stdout[-2000:] + p.stderr[-2000:]
+    (d,) = (tmp_path / "outputs" / "eval" / "rpl_single").iterdir()
+    assert d.name == "env.horizon=5,eval.trials=1,policy=zero"

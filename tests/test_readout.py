@@ -164,6 +164,12 @@ def test_the_observation_carries_the_readout_and_its_offsets_from_the_hand():
     td2 = held.rollout(2)  # a new episode reads anew
     assert torch.allclose(td2["goal_hat"][0], ro(td2["z"][0])[0])
     held.close()
+    # the same through the privileged critic's branch (it once dropped the hold there)
+    priv = ObsSettings(kind="vision", readout=True, critic="privileged")
+    env_p = make_stack(task, reading=Reading(hold=True), **{**kw, "obs": priv})
+    assert next(t for t in env_p.transform if isinstance(t, LatentReadoutTransform)).hold
+    assert "critic_observation" in env_p.observation_spec.keys()
+    env_p.close()
     with pytest.raises(ValueError, match="truth=True reads no z"):
         LatentReadoutTransform(ro, truth=True, hold=True)
     with pytest.raises(ValueError, match="needs truth=True"):

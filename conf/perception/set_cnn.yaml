@@ -1,7 +1,7 @@
 # @package _global_
 # The recommended perception: readout_clearance's actor, deployed on a CNN trained on the
 # obstacle set (rmpl/perception/set_cnn.py; its conv stack starts from the run's VAE encoder)
-# reading the first image, held while the obstacles are static (every image when they move).
+# reading every image, as its numbers were measured (docs/method.md).
 obs:
   readout: true              # a linear readout of z gives the goal (and, in training, the obstacles')
   readout_train: truth       # truth: the actor trains on the simulator's positions | latent: on the readout
@@ -12,7 +12,7 @@ obs:
   clearance_radius: 0.06     # m: the radius of the spheres at perceived positions
   deploy:
     source: set_cnn          # readout | padded | set_cnn: where the deployed positions come from
-    hold: true               # hold the first image's positions (static obstacles)
+    hold: false              # true: hold the first image's positions (static obstacles only)
     depth_margin: 0.0        # m, perceived spheres stretched along the camera's ray
     cnn: {scenes: 40000, epochs: 10, seed: 1, init: vae}   # the set CNN's collection and fit (init: vae | fresh)
 env:

@@ -54,6 +54,23 @@ def test_paper_recipe_has_the_papers_hyperparameters():
     assert c.obs.readout is False and c.obs.critic == "same"  # perception=latent
 
 
+def test_reward_recipe_has_no_teacher_and_differs_from_paper_in_named_keys():
+    """recipe=reward: reward alone (no demonstrations, BC, DAgger, labels) with the recommended
+    recipe's non-teacher changes; everything else is the paper's."""
+    from rmpl.config import flatten, to_container
+
+    paper = flatten(to_container(_compose("experiment=rpl_single", "recipe=paper")))
+    reward = flatten(to_container(_compose("experiment=rpl_single", "recipe=reward")))
+    assert reward["trainer.demo_steps"] == 0 and reward["algo.bc_weight"] == 0.0
+    assert reward["trainer.label_online"] is False and reward["trainer.dagger_rounds"] == 0
+    assert reward["obs.readout"] is False  # perception=latent
+    diff = {k for k in paper if paper[k] != reward.get(k)}
+    assert diff == {
+        "env.dist_offset", "rmp.action_scale", "rmp.baseline_near_boost", "algo.n_step",
+        "algo.sigma_init", "algo.sigma_end", "algo.sigma_anneal_steps",
+    }  # fmt: skip
+
+
 def test_vl_differs_from_rpl_only_in_the_baseline():
     for obs in ("vision", "state"):
         rpl = _compose("experiment=rpl_single", f"obs={obs}")

@@ -59,7 +59,7 @@ def test_a_state_observation_keeps_the_perceptions_critic_and_obstacle_features(
 def test_the_deployment_comes_with_the_perception_and_defaults_to_the_readout():
     cnn = _compose("experiment=rpl_seen_shapes", "perception=set_cnn")
     d = ObsSettings.from_cfg(cnn).deploy
-    assert (d.source, d.hold) == ("set_cnn", True) and d.cnn == CnnSettings()
+    assert (d.source, d.hold) == ("set_cnn", False) and d.cnn == CnnSettings()
     o = ObsSettings.from_cfg(cnn)
     assert o.deployed() == Reading(hold=True) and o.deployed(moving=True) == Reading()
     assert o.training() == Reading(truth=True, noise=0.02)

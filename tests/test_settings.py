@@ -61,7 +61,9 @@ def test_the_deployment_comes_with_the_perception_and_defaults_to_the_readout():
     d = ObsSettings.from_cfg(cnn).deploy
     assert (d.source, d.hold) == ("set_cnn", False) and d.cnn == CnnSettings()
     o = ObsSettings.from_cfg(cnn)
-    assert o.deployed() == Reading(hold=True) and o.deployed(moving=True) == Reading()
+    assert o.deployed() == Reading() and o.deployed(moving=True) == Reading()
+    held = ObsSettings.from_cfg(_compose("experiment=rpl_seen_shapes", "obs.deploy.hold=true"))
+    assert held.deployed() == Reading(hold=True) and held.deployed(moving=True) == Reading()
     assert o.training() == Reading(truth=True, noise=0.02)
     clear = ObsSettings.from_cfg(_compose("experiment=rpl_single", "perception=readout_clearance"))
     assert clear.deployed() == Reading(depth_margin=0.05)

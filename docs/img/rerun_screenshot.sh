@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Screenshot of the Rerun viewer on a real episode, for the README (docs/img/rerun_viewer.png).
 #
-#   bash scripts/rerun_screenshot.sh [OUT.png]      env: SEED=2 HORIZON=120 STEP=last|N
+#   bash docs/img/rerun_screenshot.sh [OUT.png]      env: SEED=2 HORIZON=120 STEP=last|N
 #
 # 1. records one episode of the full stack (ReachAvoidEnv -> RMPflowTransform -> state obs) with
 #    the heuristic residual (rmpl.heuristic) as the policy, through rmpl.viz.EpisodeRecorder;
@@ -12,7 +12,7 @@
 # Debian package mesa-vulkan-drivers). Xvfb + the windowed viewer was tried too: with Vulkan the
 # window stays black under Xvfb, and wgpu's GL backend on llvmpipe lacks R32Float render targets.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 OUT=${1:-docs/img/rerun_viewer.png}
 SEED=${SEED:-2}
 HORIZON=${HORIZON:-120}

@@ -40,6 +40,16 @@ tables:
         train: python -m rmpl.train experiment=rpl_single obs=state seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
         files: sweeps/rpl_single/obs=state,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: reward_paper_state
+        label: "reward alone: `recipe=paper obs=state`, 300k (docs/method.md)"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: reward_tuned_state
+        label: "reward alone: `recipe=reward obs=state`, 300k (docs/method.md)"
+        train: python -m rmpl.train experiment=rpl_single recipe=reward obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/obs=state,recipe=reward,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual (RMPflow alone)"
         eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test eval.trials=100

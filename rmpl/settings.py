@@ -377,8 +377,8 @@ class ObsSettings:
 # --------------------------------------------------------------------------- the RMP tree
 @dataclass(frozen=True)
 class RmpSettings:
-    """The RMP tree (``rmp.*``, conf/rmp/rpl.yaml; :func:`rmpl.stack.make_rmpflow` has the
-    leaves) and the control cost ``ctrl_cost`` of the reward."""
+    """The RMP tree (``rmp.*``, conf/rmp/rpl.yaml; :func:`rmpl.stack.make_rmpflow` builds the
+    leaves from it; these are the tree's only defaults) and the control cost ``ctrl_cost`` of the reward."""
 
     baseline: bool = True
     baseline_kind: str = "paper"
@@ -427,10 +427,6 @@ class RmpSettings:
 
     def as_dict(self) -> dict:
         return asdict(self)
-
-    def tree(self) -> dict:
-        """The keyword arguments of :func:`rmpl.stack.make_rmpflow` (all but ``ctrl_cost``)."""
-        return {k: v for k, v in asdict(self).items() if k != "ctrl_cost"}
 
     def with_collision(self) -> RmpSettings:
         return replace(self, collision=True)

@@ -11,6 +11,8 @@ entry points read the Hydra config.
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import torch
 from torchrl.envs import Compose, TransformedEnv
 
@@ -22,57 +24,42 @@ from rmpl.settings import ObsSettings, Reading, RmpSettings
 STATE = ObsSettings(kind="state", relative=True)
 
 
-def make_rmpflow(
-    *,
-    baseline: bool,
-    baseline_kind: str = "paper",
-    baseline_gain: float | None = 4.0,
-    baseline_damping: float | None = 4.0,
-    baseline_metric: float = 1.0,
-    baseline_near_boost: float = 0.0,
-    baseline_near_length: float = 0.1,
-    action_scale: float = 3.0,
-    reactive_metric: float = 1.0,
-    reactive_damping: float = 0.5,
-    joint_limits: bool = True,
-    collision: bool = False,
-    collision_metric: float = 10.0,
-    collision_radius: float = 0.1,
-    collision_gain: float = 2.0,
-    collision_length: float = 0.02,
-    collision_damping: float = 4.0,
-):
-    """The RMP tree; ``collision=True`` adds the analytic collision-avoidance leaf
-    (:mod:`rmpl.rmp.collision`: scale, influence radius, repulsion gain / length, damping)."""
+def make_rmpflow(rmp: RmpSettings | dict | None = None, **overrides):
+    """The RMP tree of ``rmp`` (:class:`rmpl.settings.RmpSettings`, or a dict of its keys; its
+    defaults are the only ones), with ``overrides`` on top; ``collision=True`` adds the analytic
+    collision-avoidance leaf (:mod:`rmpl.rmp.collision`: scale, influence radius, repulsion gain /
+    length, damping)."""
+    base = asdict(rmp) if isinstance(rmp, RmpSettings) else dict(rmp or {})
+    r = RmpSettings.of({**base, **overrides})
     from rmpl.rmp.leaves import GoalAttractor, JointLimitRMP, ReactiveRMP, RMPflow
 
-    jl = JointLimitRMP() if joint_limits else JointLimitRMP(scale=0.0)
+    jl = JointLimitRMP() if r.joint_limits else JointLimitRMP(scale=0.0)
     leaf = None
-    if collision:
+    if r.collision:
         from rmpl.rmp.collision import CollisionLeaf, CollisionRMP
 
         leaf = CollisionLeaf(
             CollisionRMP(
-                scale=collision_metric,
-                radius=collision_radius,
-                gain=collision_gain,
-                accel_length=collision_length,
-                damping=collision_damping,
+                scale=r.collision_metric,
+                radius=r.collision_radius,
+                gain=r.collision_gain,
+                accel_length=r.collision_length,
+                damping=r.collision_damping,
             )
         )
     return RMPflow(
         collision=leaf,
-        baseline=baseline,
+        baseline=r.baseline,
         attractor=GoalAttractor(
-            kind=baseline_kind,
-            gain=baseline_gain,
-            damping=baseline_damping,
-            scale=baseline_metric,
-            near_boost=baseline_near_boost,
-            near_length=baseline_near_length,
+            kind=r.baseline_kind,
+            gain=r.baseline_gain,
+            damping=r.baseline_damping,
+            scale=r.baseline_metric,
+            near_boost=r.baseline_near_boost,
+            near_length=r.baseline_near_length,
         ),
         reactive=ReactiveRMP(
-            action_scale=action_scale, damping=reactive_damping, scale=reactive_metric
+            action_scale=r.action_scale, damping=r.reactive_damping, scale=r.reactive_metric
         ),
         joint_limits=jl,
     )
@@ -112,7 +99,7 @@ def make_stack(
     if perceived and (readout is None or not rmp.collision):
         raise ValueError("perceived obstacles need a readout and a tree with a collision leaf")
     ob_key = "obstacles_perceived" if perceived else "obstacles"
-    tree = make_rmpflow(**rmp.tree())
+    tree = make_rmpflow(rmp)
     transforms = [RMPflowTransform(tree, ctrl_cost=rmp.ctrl_cost, obstacles_key=ob_key)]
     if obs.kind == "vision":
         if vae is None:

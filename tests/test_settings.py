@@ -1,6 +1,5 @@
 """Typed settings (rmpl.settings): decoded once from the config, each bad value one line."""
 
-import inspect
 import re
 from pathlib import Path
 
@@ -123,16 +122,16 @@ def test_the_scenes_of_an_evaluation():
     assert ev.first_scene == 9_000_000 and ev.obstacle_counts == (1, 2, 3)
 
 
-def test_the_tree_settings_have_the_builders_defaults():
-    """RmpSettings' defaults are make_rmpflow's (a dict such as {"baseline": True} means the
-    same tree as before), and every rmp key of the config is one of them."""
+def test_the_tree_settings_are_the_builders_only_defaults():
+    """make_rmpflow reads RmpSettings (a dict such as {"baseline": True} means its defaults),
+    and overrides on top change only what they name."""
     from rmpl.stack import make_rmpflow
 
-    defaults = {k: p.default for k, p in inspect.signature(make_rmpflow).parameters.items()}
-    tree = RmpSettings.of({"baseline": True}).tree()
-    assert {k: v for k, v in tree.items() if k != "baseline"} == {
-        k: v for k, v in defaults.items() if k != "baseline"
-    }
+    a, b = make_rmpflow({"baseline": True}), make_rmpflow(RmpSettings())
+    for leaf in ("attractor", "reactive", "joint_limits"):
+        assert vars(getattr(a, leaf)) == vars(getattr(b, leaf)), leaf
+    assert a.collision is None and make_rmpflow(RmpSettings(), collision=True).collision
+    assert make_rmpflow(action_scale=1.0).reactive.action_scale == 1.0
     assert RmpSettings.from_cfg(_compose("experiment=rpl_single")).action_scale == 1.0
 
 

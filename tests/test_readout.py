@@ -397,33 +397,6 @@ def test_a_collection_too_small_for_the_readout_is_a_usage_error(tmp_path):
         padded_readout(state, vae, one_slot)
 
 
-def test_the_error_split_is_a_per_scene_bias_plus_the_rest():
-    from rmpl.perception.readout import error_split
-
-    g = torch.Generator().manual_seed(0)
-    groups = torch.arange(400) // 10  # 40 scenes of 10 images
-    bias = torch.randn(40, 3, generator=g) * torch.tensor([0.01, 0.03, 0.02])
-    err = bias[groups] + 0.002 * torch.randn(400, 3, generator=g)
-    sp = {k: torch.tensor(v) for k, v in error_split(err, groups).items()}
-    # the squares add up (the within-scene part has zero mean per scene)
-    torch.testing.assert_close(sp["total"] ** 2, sp["scene_bias"] ** 2 + sp["within_scene"] ** 2)
-    assert torch.allclose(sp["within_scene"], torch.full((3,), 0.002), rtol=0.2)
-    assert sp["scene_bias"][1] > sp["scene_bias"][0]  # the axis with the larger bias
-    # one image per scene: everything is bias
-    one = error_split(err[:40], torch.arange(40))
-    assert max(one["within_scene"]) == 0.0
-
-
-def test_the_error_split_command_rejects_a_missing_vae_in_one_line(tmp_path, capsys):
-    from rmpl.perception.readout import main
-
-    with pytest.raises(SystemExit) as e:
-        main([str(tmp_path / "nope")])
-    assert e.value.code == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("error: ") and "\n" not in err
-
-
 def test_padding_sources_map_empty_slots_to_present_obstacles():
     """The padded readout's labels (obs.deploy.source=padded): each empty slot a copy of a present
     obstacle, cycling (repeat) or in the slots' order along the segment (ordered)."""

@@ -20,7 +20,7 @@ The paper has ``g_b = 0`` (``M_b = I``). ``g_b > 0`` (``near_boost``, length ``l
 near_length``) raises the baseline's weight near the goal, as the target RMPs of Cheng et al.
 (2018) do: a residual bias ``a`` then shifts the equilibrium by about
 ``scale_r action_scale |a| / (k scale_b (1 + g_b))`` instead of ``... / (k scale_b)``
-(docs/learning.md: imitation errors of 0.2 left the arm 5-10 cm off the goal with ``g_b = 0``).
+(docs/method.md; the research log at commit 8aa7a3b: imitation errors of 0.2 left the arm 5-10 cm off the goal with ``g_b = 0``).
 
 ``kind="soft"`` (the RMP2 / Isaac Lula target RMP, Li et al. 2021)::
 

@@ -13,14 +13,35 @@ DAgger rounds and behaviour cloning), ``reset``, ``label`` (the demonstrator's o
 rendering and the encoder), ``store`` (n-step bookkeeping and replay writes), ``update`` (TD3
 updates), ``books`` (episode records and logs), ``eval`` (periodic evaluations) and
 ``checkpoint``. The totals are checkpointed, so a resumed run reports the whole run; they are
-logged as ``perf/time_<phase>_s`` and written into the run's ``finished`` file.
+logged as ``perf/time_<phase>_s`` and written into the run's ``finished`` file, with
+:func:`host` (the CPU it ran on), from which ``rmpl.report results`` states each row's compute.
 """
 
 from __future__ import annotations
 
+import os
+import platform
 import time
+from pathlib import Path
 
-__all__ = ["PhaseClock", "format_timing"]
+__all__ = ["PhaseClock", "format_timing", "host"]
+
+
+def host(cpuinfo: Path = Path("/proc/cpuinfo")) -> dict:
+    """The machine a run ran on: ``{"cpu": model name, "logical_cpus": n}`` (the model from
+    ``/proc/cpuinfo``, else :func:`platform.processor`, else the architecture)."""
+    model = ""
+    try:
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu": model or platform.processor() or platform.machine(),
+        "logical_cpus": os.cpu_count(),
+    }
 
 
 class PhaseClock:

@@ -55,7 +55,7 @@ from rmpl.settings import (
     check_collector_config,
     task_config,
 )
-from rmpl.timing import PhaseClock, format_timing
+from rmpl.timing import PhaseClock, format_timing, host
 
 REPLAY_KEYS = [
     "observation",
@@ -816,6 +816,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         "episode": tr.episode,
         "best_success": tr.best_success,
         "timing": timing,
+        "host": {**host(), "threads": int(cfg.threads), "device": str(cfg.device)},
     }
     (run_dir / "finished").write_text(json.dumps(summary))
     return summary

@@ -306,3 +306,52 @@ def test_every_diagnostic_of_a_real_run_is_logged_and_finite(sweep):
     g = report.group_runs(report.find_runs([d]))[0]
     text = report.failure_modes(g, 0.07)
     assert isinstance(text, str) and text
+
+
+# --------------------------------------------------------------------------- wall-clock, compute
+def test_wall_clock_sums_each_phases_last_record_at_or_before_each_step(tmp_path):
+    perf = tmp_path / "logs" / "scalars" / "perf"
+    perf.mkdir(parents=True)
+    (perf / "time_update_s.csv").write_text("10,1.0\n20,3.0\n30,6.0\n")
+    (perf / "time_eval_s.csv").write_text("20,5.0\n")  # first logged after the first evaluation
+    (perf / "env_steps_per_s.csv").write_text("10,99.0\n")  # not a phase
+    steps, wall = report.runs.wall_clock(tmp_path)
+    assert steps.tolist() == [10, 20, 30] and wall.tolist() == [1.0, 8.0, 11.0]
+    assert report.runs.wall_clock(tmp_path / "none")[0].size == 0
+
+
+@pytest.mark.slow
+def test_results_page_states_each_rows_compute_and_draws_as_learning_curves(sweep, tmp_path):
+    """A's recommended-RPL row filled from the real runs' checkpoints: its compute line is the sum
+    of the runs' `finished` clocks on this CPU, and the row gets A's learning-curve figure."""
+    import shutil
+
+    from rmpl.report import results
+    from rmpl.timing import host
+
+    _, runs = sweep
+    cpu = wall = 0.0
+    for i, rd in enumerate(runs):
+        dst = tmp_path / "sweeps" / "rpl_single" / f"seed={i}"
+        shutil.copytree(rd, dst)
+        label = f"learned seed={i}"
+        doc = {"per_checkpoint": [{"label": label, "checkpoint": str(dst / "checkpoint.pt")}],
+               "per_trial": [{"scene_seed": 9_000_000 + k, "outcome": "success", "group": label,
+                              "collided": False} for k in range(3)]}  # fmt: skip
+        (dst / "eval_rpl_single,eval.scenes=test,eval.trials=100.json").write_text(json.dumps(doc))
+        fin = json.loads((rd / "finished").read_text())
+        assert fin["host"]["cpu"] == host()["cpu"] and fin["host"]["threads"] == 1
+        cpu += fin["timing"]["total"]["cpu_s"]
+        wall += fin["timing"]["total"]["wall_s"]
+        steps, w = report.runs.wall_clock(dst)  # what the figure's wall-clock axis reads
+        assert (
+            len(steps) and np.all(np.diff(w) >= 0) and 0 < w[-1] <= fin["timing"]["total"]["wall_s"]
+        )
+    text = results.render(tmp_path, img=tmp_path / "img")
+    line = next(x for x in text.splitlines() if x.startswith("- recommended, RPL: "))
+    assert (
+        f"2 run(s): {cpu / 3600:.1f} core-hours of CPU time, {wall / 3600:.1f} h wall-clock" in line
+    )
+    assert host()["cpu"] in line and "not recorded" not in line
+    png = tmp_path / "img" / "results_A_curves.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](img/results_A_curves.png)" in text

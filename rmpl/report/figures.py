@@ -6,6 +6,9 @@
     diagnostics   Q(s0,a0) vs return, action magnitude/saturation, colliding links,
                   final distance early vs late, success by scene difficulty
 
+and, for docs/results.md, :func:`learning_curves`: validation success over env steps and over
+wall-clock hours (the paper's Fig. 3 shape), one band per row.
+
 Reward normalisation: r_hat = (m - lo) / (hi - lo), lo/hi = min/max of the per-seed running means
 over every run in the figure. Bands: :mod:`rmpl.report.runs`.
 """
@@ -29,6 +32,7 @@ from rmpl.report.runs import (  # noqa: E402
     _fraction_split,
     episode_curves,
     eval_curves,
+    eval_wall_curves,
     late_episodes,
     mean_std,
     success_curves,
@@ -101,6 +105,33 @@ def success_figure(groups: list[Group], out_dir: Path, window: int = WINDOW) -> 
         a.grid(alpha=0.3)
         a.legend(loc="best")
     return _save(fig, out_dir, "success")
+
+
+def learning_curves(groups: list[Group], out: Path, title: str) -> list[Path]:
+    """Periodic validation success of each group over env steps and over the wall-clock hours of
+    training (one core per run), mean +- std over seeds; ``out`` without suffix: PNG only."""
+    col = _colors(groups)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    for g in groups:
+        band(a1, *eval_curves(g), g.label, col[g.name], ls="o-")
+        band(a2, *eval_wall_curves(g), g.label, col[g.name])
+    a1.set_xlabel("env steps (demonstrations and DAgger included)")
+    a2.set_xlabel("wall-clock hours of training, one core per run")
+    a1.set_ylabel("validation success rate")
+    for a in (a1, a2):
+        a.set_ylim(-0.03, 1.03)
+        a.grid(alpha=0.3)
+    a1.legend(loc="best", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path = out.with_suffix(".png")
+    fig.text(0.005, 0.003, "mean ± std over seeds; dotted: fewer than all seeds", fontsize=7,
+             color="0.4")  # fmt: skip
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return [path]
 
 
 def reward_terms_figure(groups: list[Group], out_dir: Path, window: int = WINDOW) -> list[Path]:

@@ -9,7 +9,15 @@ per (run, scene, obstacle count). For success, near goal, failure and success + 
 rate over the pooled trials with its Wilson 95% interval and its scene-clustered standard error
 (:mod:`rmpl.report.stats`), and the mean +- sample std of the per-run rates. A row
 without any file says "not run". Tables with parts get outcome bars (:mod:`rmpl.report.bars`)
-of their measured rows, as img/results_TABLE.png beside the page.
+of their measured rows, as img/results_TABLE.png beside the page; a table's ``curves`` (row ids)
+get the rows' validation success over env steps and wall-clock (:func:`figures.learning_curves`),
+as img/results_TABLE_curves.png.
+
+Compute per row: the training runs its trials came from (the run directories of the
+checkpoints), each run's CPU seconds and wall seconds from its ``finished`` record (the sum over
+the loop's phases, rmpl/timing.py), summed over the row's runs, and the CPU models the records
+name (:func:`rmpl.timing.host`; runs trained before it was recorded say "not recorded").
+Evaluation time is not counted.
 """
 
 from __future__ import annotations
@@ -23,7 +31,7 @@ import yaml
 
 from rmpl.report import bars, stats
 from rmpl.report.confdoc import CONF, resolved_group
-from rmpl.report.runs import ReportError
+from rmpl.report.runs import Group, ReportError, load_run
 
 HERE = Path(__file__).resolve().parent
 ROWS, PRIOR = HERE / "rows.yaml", HERE / "prior.yaml"
@@ -176,6 +184,48 @@ def row_cells(row: dict, by: str | None, parts: list, root: Path) -> dict:
     return {p: measure([t for t in trials if t.get(by) == p]) for p in parts}
 
 
+def row_runs(row: dict, root: Path) -> list[Path]:
+    """The training run directories whose checkpoints a row's trials came from, sorted."""
+    files = row.get("files")
+    pats = [p for v in files.values() for p in ([v] if isinstance(v, str) else v)] if isinstance(files, dict) else files  # fmt: skip
+    out = set()
+    for t in gather(pats, root) if pats else []:
+        p = Path(t["_run"])
+        p = p if p.is_dir() else p.parent
+        if (p / "episodes.jsonl").exists():
+            out.add(p)
+    return sorted(out)
+
+
+def compute(runs: list[Path]) -> str | None:
+    """One line of the runs' training compute (module docstring); None for no run."""
+    if not runs:
+        return None
+    cpu = wall = 0.0
+    hosts, unfinished, unknown = set(), 0, 0
+    for r in runs:
+        try:
+            fin = json.loads((r / "finished").read_text() or "{}")
+        except (OSError, ValueError):
+            unfinished += 1
+            continue
+        total = (fin.get("timing") or {}).get("total") or {}
+        cpu += float(total.get("cpu_s", 0.0))
+        wall += float(total.get("wall_s", 0.0))
+        h = fin.get("host") or {}
+        if h.get("cpu"):
+            hosts.add(
+                f"{h['cpu']} ({h.get('logical_cpus')} logical CPUs, {h.get('device', 'cpu')})"
+            )
+        else:
+            unknown += 1
+    done = len(runs) - unfinished
+    where = sorted(hosts) + ([f"{unknown} run(s): CPU not recorded"] if unknown else [])
+    line = (f"{done} run(s): {cpu / 3600:.1f} core-hours of CPU time, {wall / 3600:.1f} h wall-clock"
+            f" in all; {'; '.join(where) or 'CPU not recorded'}")  # fmt: skip
+    return line + (f"; {unfinished} run(s) not finished" if unfinished else "")
+
+
 def _title(by: str | None, part) -> str:
     return f"{part} obstacle" + "s" * (part != 1) if by == "num_obstacles" else str(part)
 
@@ -232,6 +282,19 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
     for (train, evals), i in commands.items():
         steps = ([f"`{train}`"] if train else []) + [f"`{e}`" for e in evals]
         out.append(f"{i}. " + ", then ".join(steps))
+    runs = {r["id"]: row_runs(r, root) for r in table["rows"] if r.get("files")}
+    lines = [(r, compute(runs[r["id"]])) for r in table["rows"] if r["id"] in runs]
+    if any(c for _, c in lines):
+        out += ["", "Training compute per row (each run's `finished` record; evaluations not counted):", ""]  # fmt: skip
+        out += [f"- {r['label']}: {c}" for r, c in lines if c]
+    curves = [r for r in table["rows"] if r["id"] in (table.get("curves") or []) and runs.get(r["id"])]  # fmt: skip
+    if img is not None and curves:
+        from rmpl.report import figures  # matplotlib: only where a figure is drawn
+
+        name = f"results_{table['id']}_curves"
+        groups = [Group(r["id"], r["label"].replace("`", ""), [load_run(p) for p in runs[r["id"]]]) for r in curves]  # fmt: skip
+        figures.learning_curves(groups, img / name, f"{table['title']}: validation success while training")  # fmt: skip
+        out += ["", f"![{table['title']}: learning curves](img/{name}.png)"]
     if img is not None and measured and with_part:
         name = f"results_{table['id']}"
         bars.figure(measured, img / name, table["title"])

@@ -1,5 +1,6 @@
 # The rows of docs/results.md, in one place (python -m rmpl.report results; rmpl/report/results.py).
 # Per table: `experiment` names whose default perception the recommended rows get (from conf/),
+# `curves` the rows whose runs' validation success is drawn over env steps and wall-clock,
 # `parts` the columns of a row's split (B: obstacle counts, read from each trial's num_obstacles;
 # C: shapes, one eval file per part). Per row: `train` and `eval`, the commands that make it (a
 # Hydra multirun trains every seed of a cell into sweeps/EXPERIMENT/OVERRIDES,seed=N; rmpl.eval
@@ -12,6 +13,7 @@ tables:
   - id: A
     title: "A: one obstacle, RPL and VL (paper Sec. V-A)"
     experiment: rpl_single
+    curves: [recipe_paper_rpl, recipe_paper_vl, recommended_rpl, recommended_vl]  # the paper's Fig. 3
     rows:
       - {id: paper_rpl, label: "paper, RPL", paper: {success: 84, std: 6, seeds: 5}}
       - {id: paper_vl, label: "paper, VL", paper: {success: 39, std: 27, seeds: 5}}

@@ -10,6 +10,12 @@ only inside its own range); the band is mean_i y_i(x_g) +- std_i y_i(x_g) (popul
 the mean is dotted where fewer than all seeds contribute (partial runs). The running mean over
 the last ``w`` episodes is m_k = (1/|W_k|) sum_{j in W_k} y_j, W_k = {max(0, k-w+1), ..., k}.
 Re-logged episodes after a resume keep the last record per episode.
+
+Wall-clock: the run's elapsed training time at env step s is the sum over the loop's phases
+(rmpl/timing.py) of each phase's cumulative wall seconds as last logged at or before s
+(``logs/scalars/perf/time_<phase>_s.csv``, logged at every episode end; exact across resumes,
+since the clock is checkpointed). An evaluation's wall-clock is that at its step (its own
+duration falls to the next point).
 """
 
 from __future__ import annotations
@@ -237,6 +243,42 @@ def eval_curves(g: Group, key: str = "success_rate"):
     return align(
         [r.col("step", r.evals) for r in runs], [r.col(key, r.evals) for r in runs], grid=grid
     )
+
+
+def wall_clock(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(env steps, elapsed wall seconds) of a run from its phase logs (module docstring); empty
+    arrays when the run has none."""
+    phases = []
+    for f in sorted((Path(run_dir) / "logs" / "scalars" / "perf").glob("time_*_s.csv")):
+        try:
+            a = np.loadtxt(f, delimiter=",", ndmin=2)
+        except ValueError:  # a torn last line of a job still writing: keep the whole rows
+            rows = [r.split(",") for r in f.read_text().splitlines()]
+            a = np.array([[float(x) for x in r] for r in rows if len(r) == 2], ndmin=2)
+        if a.size:
+            phases.append(a[np.argsort(a[:, 0], kind="stable")])
+    if not phases:
+        return np.zeros(0), np.zeros(0)
+    steps = np.unique(np.concatenate([a[:, 0] for a in phases]))
+    wall = np.zeros(len(steps))
+    for a in phases:
+        i = np.searchsorted(a[:, 0], steps, side="right") - 1  # the last record at or before
+        wall += np.where(i >= 0, a[np.maximum(i, 0), 1], 0.0)
+    return steps, wall
+
+
+def eval_wall_curves(g: Group, key: str = "success_rate", n: int = GRID):
+    """Eval metric per seed against the run's wall-clock hours at each evaluation, aligned on
+    ``n`` points; runs without phase logs are left out."""
+    xs, ys = [], []
+    for r in g.runs:
+        steps, wall = wall_clock(r.path)
+        if not r.evals or not len(steps):
+            continue
+        at = r.col("step", r.evals)
+        xs.append(np.interp(at, steps, wall, left=0.0) / 3600.0)
+        ys.append(r.col(key, r.evals))
+    return align(xs, ys, n=n)
 
 
 def _fraction_split(run: Run, frac: float) -> tuple[list[dict], list[dict]]:

@@ -66,7 +66,10 @@ def figure(table: dict[str, dict[str, dict]], out: Path, title: str) -> list[Pat
     axes[0][0].set_ylabel("share of trials (failures at the bottom)")
     handles, names = axes[0][0].get_legend_handles_labels()
     fig.legend(handles, names, loc="upper center", ncol=4, fontsize=8, frameon=False)
-    fig.suptitle(f"{title} (pooled over seeds; bar: failure std over seeds)", fontsize=9, y=0.93)
+    import textwrap
+
+    head = f"{title} (pooled over seeds; bar: failure std over seeds)"
+    fig.suptitle(textwrap.fill(head, int(12 * width)), fontsize=9, y=0.93)
     fig.tight_layout(rect=(0, 0, 1, 0.88))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

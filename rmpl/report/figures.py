@@ -1,7 +1,8 @@
 """The four figures of a training report (``python -m rmpl.report DIR ...``), as PNG and SVG::
 
     reward        normalised running-mean episode reward over env steps (the paper's Fig. 3 style)
-    success       training-episode success (running mean) and deterministic eval success
+    success       training-episode success (running mean); deterministic eval success,
+                  collision and near goal
     reward_terms  r_collide, r_goal, r_dist, r_ctrl (running means of per-episode sums)
     diagnostics   Q(s0,a0) vs return, action magnitude/saturation, colliding links,
                   final distance early vs late, success by scene difficulty
@@ -91,15 +92,18 @@ def reward_figure(groups: list[Group], out_dir: Path, window: int = WINDOW) -> l
 
 def success_figure(groups: list[Group], out_dir: Path, window: int = WINDOW) -> list[Path]:
     col = _colors(groups)
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
     for g in groups:
         band(a1, *success_curves(g, window), g.label, col[g.name])
         grid, Y = eval_curves(g)
         band(a2, grid, Y, g.label, col[g.name], ls="o-")
+        band(a3, *eval_curves(g, "collision_rate"), f"{g.label}: collision", col[g.name], ls="o-")
+        band(a3, *eval_curves(g, "near_goal_rate"), f"{g.label}: near goal", col[g.name], ls="s--")
     a1.set_title(f"training episodes (exploring), running mean of {window}")
-    a2.set_title("periodic deterministic evaluation")
-    a1.set_ylabel("success rate")
-    for a in (a1, a2):
+    a2.set_title("periodic deterministic evaluation: success")
+    a3.set_title("the same evaluations: collision (o-), near goal (s--)")
+    a1.set_ylabel("rate")
+    for a in (a1, a2, a3):
         a.set_xlabel("env steps")
         a.set_ylim(-0.03, 1.03)
         a.grid(alpha=0.3)

@@ -9,7 +9,8 @@ per (run, scene, obstacle count). For success, near goal, failure and success + 
 rate over the pooled trials with its Wilson 95% interval and its scene-clustered standard error
 (:mod:`rmpl.report.stats`), and the mean +- sample std of the per-run rates. A row
 without any file says "not run". Tables with parts get outcome bars (:mod:`rmpl.report.bars`)
-of their measured rows, as img/results_TABLE.png beside the page; a table's ``curves`` (row ids)
+of their measured rows, as img/results_TABLE.png beside the page (a table without parts with
+``bars: true``); a table's ``curves`` (row ids)
 get the rows' validation success over env steps and wall-clock (:func:`figures.learning_curves`),
 as img/results_TABLE_curves.png.
 
@@ -227,6 +228,8 @@ def compute(runs: list[Path]) -> str | None:
 
 
 def _title(by: str | None, part) -> str:
+    if by is None:
+        return "test scenes"
     return f"{part} obstacle" + "s" * (part != 1) if by == "num_obstacles" else str(part)
 
 
@@ -295,7 +298,7 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
         groups = [Group(r["id"], r["label"].replace("`", ""), [load_run(p) for p in runs[r["id"]]]) for r in curves]  # fmt: skip
         figures.learning_curves(groups, img / name, f"{table['title']}: validation success while training")  # fmt: skip
         out += ["", f"![{table['title']}: learning curves](img/{name}.png)"]
-    if img is not None and measured and with_part:
+    if img is not None and measured and (with_part or table.get("bars")):
         name = f"results_{table['id']}"
         bars.figure(measured, img / name, table["title"])
         out += ["", f"![{table['title']}](img/{name}.png)"]

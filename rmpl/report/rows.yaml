@@ -1,6 +1,7 @@
 # The rows of docs/results.md, in one place (python -m rmpl.report results; rmpl/report/results.py).
 # Per table: `experiment` names whose default perception the recommended rows get (from conf/),
-# `curves` the rows whose runs' validation success is drawn over env steps and wall-clock,
+# `curves` the rows whose runs' validation success is drawn over env steps and wall-clock, `bars`
+# outcome bars for a table without parts,
 # `parts` the columns of a row's split (B: obstacle counts, read from each trial's num_obstacles;
 # C: shapes, one eval file per part). Per row: `train` and `eval`, the commands that make it (a
 # Hydra multirun trains every seed of a cell into sweeps/EXPERIMENT/OVERRIDES,seed=N; rmpl.eval
@@ -42,16 +43,6 @@ tables:
         train: python -m rmpl.train experiment=rpl_single obs=state seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
         files: sweeps/rpl_single/obs=state,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
-      - id: reward_paper_state
-        label: "reward alone: `recipe=paper obs=state`, 300k (docs/method.md)"
-        train: python -m rmpl.train experiment=rpl_single recipe=paper obs=state trainer.total_steps=300000 seed=0..2
-        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
-      - id: reward_tuned_state
-        label: "reward alone: `recipe=reward obs=state`, 300k (docs/method.md)"
-        train: python -m rmpl.train experiment=rpl_single recipe=reward obs=state trainer.total_steps=300000 seed=0..2
-        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/obs=state,recipe=reward,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual (RMPflow alone)"
         eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test eval.trials=100
@@ -64,6 +55,53 @@ tables:
         label: "floor: oracle (leaf on the true obstacles)"
         eval: python -m rmpl.eval experiment=rpl_single policy=oracle eval.scenes=test eval.trials=100
         files: outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
+
+
+  - id: R
+    title: "From reward alone: TD3 + PER without a teacher (A, privileged state, 300k; docs/method.md)"
+    experiment: rpl_single
+    curves: [paper, reward, boost, offset, bound, nstep, explore]
+    bars: true
+    rows:
+      - id: paper
+        label: "`recipe=paper` (0: the paper, Appendix A.2)"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: reward
+        label: "`recipe=reward` (1: 2-6 together)"
+        train: python -m rmpl.train experiment=rpl_single recipe=reward obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/obs=state,recipe=reward,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: boost
+        label: "2: near-goal boost, `rmp.baseline_near_boost=10`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper rmp.baseline_near_boost=10 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/obs=state,recipe=paper,rmp.baseline_near_boost=10,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: offset
+        label: "3: no +0.75 offset, `env.dist_offset=0`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper env.dist_offset=0 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/env.dist_offset=0,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: bound
+        label: "4: action bound 1, `rmp.action_scale=1`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper rmp.action_scale=1 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/obs=state,recipe=paper,rmp.action_scale=1,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: nstep
+        label: "5: n = 3, `algo.n_step=3`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: explore
+        label: "6: exploration 0.3 -> 0.1 over 50k"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper algo.sigma_init=0.3 algo.sigma_end=0.1 algo.sigma_anneal_steps=50000 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_single/algo.sigma_anneal_steps=50000,algo.sigma_end=0.1,algo.sigma_init=0.3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: floor_zero
+        label: "floor: zero residual (RMPflow alone)"
+        eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test eval.trials=100
+        files: outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json
 
   - id: B
     title: "B: trained on 3 obstacles, evaluated on 1, 2 and 3 (paper Sec. V-B)"
@@ -91,6 +129,11 @@ tables:
         train: python -m rmpl.train experiment=rpl_multi obs=state seed=0..2
         eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
         files: sweeps/rpl_multi/obs=state,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
+      - id: reward_paper_state
+        label: "reward alone: `recipe=paper obs=state`, 1M (docs/method.md)"
+        train: python -m rmpl.train experiment=rpl_multi recipe=paper obs=state trainer.total_steps=1000000 seed=0..2
+        eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100 run=DIR
+        files: sweeps/rpl_multi/obs=state,recipe=paper,seed=*,trainer.total_steps=1000000/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual"
         eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.scenes=test eval.trials=100

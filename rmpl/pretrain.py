@@ -46,8 +46,8 @@ def threads_warning(load: float, cpus: int, threads: int) -> str | None:
 
     ``load``: the 1-minute load average, which counts this process too (it was collecting
     images just before). Two OpenMP threads on a machine whose other core is taken wait on
-    each other: ``vision.num_threads=2`` then trained 4-6x slower than 1 here (sessions 2 and
-    7; rmpl/vision/train_vae.py, "Speed")."""
+    each other: ``vision.num_threads=2`` then trained 4-6x slower than 1 on a 2-core machine
+    (rmpl/vision/train_vae.py, "Speed")."""
     others = max(0.0, load - 1.0)
     if threads <= 1 or others <= cpus - threads + 0.5:
         return None

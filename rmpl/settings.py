@@ -54,6 +54,13 @@ def _check_keys(cls, d: dict, where: str, *, ignore: tuple[str, ...] = ()) -> No
         raise UsageError(f"{where}.{unknown[0]} is not a setting; known: {known}")
 
 
+def _checked(cls, d, where: str):
+    """``cls(**d)`` for a flat settings group ``d`` (a config node or a dict), its keys checked."""
+    d = _container(d or {})
+    _check_keys(cls, d, where)
+    return cls(**d)
+
+
 def _choice(where: str, value, allowed: tuple) -> None:
     if value not in allowed:
         raise UsageError(f"{where}={value!r}; allowed: {', '.join(map(str, allowed))}")
@@ -172,9 +179,7 @@ class CnnSettings:
 
     @classmethod
     def from_dict(cls, d, where: str = "obs.deploy.cnn") -> CnnSettings:
-        d = _container(d or {})
-        _check_keys(cls, d, where)
-        return cls(**d)
+        return _checked(cls, d, where)
 
 
 DEPLOY_SOURCES = ("readout", "padded", "set_cnn")
@@ -412,9 +417,7 @@ class RmpSettings:
 
     @classmethod
     def from_dict(cls, d, where: str = "rmp") -> RmpSettings:
-        d = _container(d or {})
-        _check_keys(cls, d, where)
-        return cls(**d)
+        return _checked(cls, d, where)
 
     @classmethod
     def of(cls, rmp) -> RmpSettings:
@@ -478,9 +481,7 @@ class VisionSettings:
 
     @classmethod
     def from_dict(cls, d, where: str = "vision") -> VisionSettings:
-        d = _container(d or {})
-        _check_keys(cls, d, where)
-        return cls(**d)
+        return _checked(cls, d, where)
 
     @classmethod
     def from_cfg(cls, cfg) -> VisionSettings:

@@ -21,7 +21,7 @@ element-wise kernels, Python).
 ``td3_update_aged_ms``: the same fp32 update after 3000 further updates without flush-to-zero
 (``critic_adam_subnormal_frac``: the share of the critics' Adam first moments that have decayed
 into subnormal floats by then, rmpl.loss "Subnormal floats"), timed with flush-to-zero (the
-default since session 6); ``td3_update_aged_subnormal_cpu_ms``: that state without it
+default); ``td3_update_aged_subnormal_cpu_ms``: that state without it
 (``TD3Updater(flush_denormal=False)``). ``--checkpoint PATH`` (a ``checkpoint.pt`` of a real run)
 adds the same pair, ``ckpt_*``, in that run's saved networks and Adam state, on random batches.
 
@@ -31,7 +31,7 @@ machine's two cores, so the thread CPU time per update (``*_cpu_ms``, the time t
 actually ran) is reported alongside; the two differ when the core was contended.
 
 ``td3_update_after_env_cpu_ms``: the aged update when each one follows a step of the image
-stack (render + encoder evict the critics from the 2 MB L2; about 25 % dearer, session 7).
+stack (render + encoder evict the critics from the 2 MB L2; measured about 25 % dearer on a 2-core host).
 
 ``projected_sweep_A_min`` (Experiment A as the training issue states it: RPL and VL x 5 seeds =
 10 runs x ``steps_per_run`` steps, image observations, one update per step, 2 cores; target 90
@@ -40,8 +40,7 @@ env + 64x64 render + RMPflow transform + the beta-VAE encoder transform, zero re
 exploration policy's forward, one oracle-residual label (the recipe labels every step,
 ``trainer.label_online``) and one fast update in the aged state after an env step
 (``td3_update_after_env_cpu_ms``; ``td3_update_aged_cpu_ms`` where the image stack is missing).
-That is the RL phase alone: ``projected_sweep_A_rl_min`` (before session 8 this was
-``projected_sweep_A_min``). ``projected_sweep_A_state_min``: the same with the
+That is the RL phase alone: ``projected_sweep_A_rl_min``. ``projected_sweep_A_state_min``: the same with the
 privileged-state stack and without the label.
 
 ``projected_sweep_A_min`` (target 90 min) is the whole of each run as ``conf/`` sets it
@@ -51,8 +50,8 @@ privileged-state stack and without the label.
 episode counted at the full horizon (an upper bound, reached by VL). Per run:
 ``projected_run_rpl_single_cpu_min`` / ``projected_run_vl_single_cpu_min``; the sweep is 5 of
 each on 2 cores, perfectly packed, with the VAE already pretrained (about 7 min on its own
-when it is not). Replay writes, n-step bookkeeping and logging are not counted; in session 7's
-real runs they (``store``, ``books``, ``checkpoint``) were about 3 % of the CPU time.
+when it is not). Replay writes, n-step bookkeeping and logging are not counted; in real image runs on
+a 2-core host they (``store``, ``books``, ``checkpoint``) were about 3 % of the CPU time.
 """
 
 from __future__ import annotations
@@ -331,7 +330,7 @@ def projected_run_minutes(b: dict, *, step_ms, label_ms_, update_ms, critic_ms, 
         + bc_updates bc + critic_updates critic + eval_episodes horizon step
 
     Every evaluation episode is counted at the full horizon: an upper bound that Vanilla
-    Learning's hovering episodes reach (session 7's VL runs) and RPL's successes undercut."""
+    Learning's hovering episodes reach (VL runs of the research log, commit 8aa7a3b) and RPL's successes undercut."""
     lab = label_ms_ if b["labels"] else 0.0
     ms = (
         b["demo_steps"] * (step_ms + label_ms_)
@@ -436,7 +435,7 @@ def run(
     # (rmpl.loss, "Subnormal floats"); the same state timed without, then with, flush-to-zero
     # (in that order: flushing rewrites the subnormals as zeros)
     aged = variants["fast"]
-    aged.flush_denormal = False  # as every run did before session 6: let them accumulate
+    aged.flush_denormal = False  # without flush-to-zero: let them accumulate
     for _ in range(1000 if quick else 3000):
         aged.train_step(replay)
     out["critic_adam_subnormal_frac"] = Metric(subnormal_fraction(aged), None, "", "max")

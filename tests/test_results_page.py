@@ -172,3 +172,14 @@ def test_a_row_can_say_why_it_was_not_run(tmp_path):
     rows.write_text(yaml.safe_dump({"tables": [{"id": "X", "title": "X", "rows": [row]}]}))
     text = results.render(tmp_path, rows=rows)
     assert "| r (1) | not run: the paper's method did not learn A |" in text
+
+
+def test_a_tables_text_follows_its_rows_as_one_paragraph(tmp_path):
+    row = {"id": "r", "label": "r", "eval": "python -m rmpl.eval", "files": "none/*.json"}
+    spec = {"id": "X", "title": "X", "rows": [row], "text": "The rows say\n  one thing."}
+    rows = tmp_path / "rows.yaml"
+    rows.write_text(yaml.safe_dump({"tables": [spec]}))
+    text = results.render(tmp_path, rows=rows)
+    assert "| r (1) | not run |" in text
+    assert text.index("The rows say one thing.") > text.index("| r (1)")
+    assert text.index("The rows say one thing.") < text.index("Commands")

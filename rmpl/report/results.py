@@ -281,6 +281,8 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
                 for part in [q for q in parts if q in (nums or {})]:
                     out.append(_line(lab, part, from_numbers({**p, **nums[part]}), with_part))
                     lab = "↳ prior, the same"
+    if table.get("text"):  # rows.yaml's reading of the rows, kept beside them
+        out += ["", " ".join(str(table["text"]).split())]
     out += ["", "Commands (each row's number in parentheses):", ""]
     for (train, evals), i in commands.items():
         steps = ([f"`{train}`"] if train else []) + [f"`{e}`" for e in evals]

@@ -1,7 +1,8 @@
 # The rows of docs/results.md, in one place (python -m rmpl.report results; rmpl/report/results.py).
 # Per table: `experiment` names whose default perception the recommended rows get (from conf/),
 # `curves` the rows whose runs' validation success is drawn over env steps and wall-clock, `bars`
-# outcome bars for a table without parts,
+# outcome bars for a table without parts, `text` a paragraph on what the rows say (written by
+# hand when a row changes; it names no number the table does not show),
 # `parts` the columns of a row's split (B: obstacle counts, read from each trial's num_obstacles;
 # C: shapes, one eval file per part). Per row: `train` and `eval`, the commands that make it (a
 # Hydra multirun trains every seed of a cell into sweeps/EXPERIMENT/OVERRIDES,seed=N; rmpl.eval

@@ -183,3 +183,25 @@ def test_a_tables_text_follows_its_rows_as_one_paragraph(tmp_path):
     assert "| r (1) | not run |" in text
     assert text.index("The rows say one thing.") > text.index("| r (1)")
     assert text.index("The rows say one thing.") < text.index("Commands")
+
+
+def test_a_compact_table_is_written_into_the_marked_block_of_another_page(tree):
+    spec = yaml.safe_load(results.ROWS.read_text())
+    a = next(t for t in spec["tables"] if t["id"] == "A")
+    rows = tree / "rows.yaml"
+    rows.write_text(yaml.safe_dump({"tables": [a]}))
+    doc = tree / "method.md"
+    b, e = results.BEGIN.format(id="A"), results.END.format(id="A")
+    doc.write_text(f"# Method\n\nbefore\n\n{b}\nold table\n{e}\n\nafter\n")
+    assert results.embed(doc, tree, rows) and not results.embed(doc, tree, rows)  # idempotent
+    text = doc.read_text()
+    assert "old table" not in text and text.startswith("# Method\n\nbefore\n\n" + b + "\n")
+    assert text.endswith(e + "\n\nafter\n")
+    zero = next(x for x in text.splitlines() if x.startswith("| floor: zero residual"))
+    assert (
+        zero == "| floor: zero residual (RMPflow alone) | 1 | 20 | 20 | 80 | – |"
+    )  # [S F F F F], failures collide
+    assert "| recommended, RPL | not run | | | | |" in text
+    doc.write_text(f"{b}\nno end marker\n")
+    with pytest.raises(results.ReportError):
+        results.embed(doc, tree, rows)

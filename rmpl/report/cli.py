@@ -49,8 +49,13 @@ def _results(argv: list[str]) -> int:
     p.add_argument("--root", type=Path, default=Path("."), help="where sweeps/ and outputs/ are")
     p.add_argument("--rows", type=Path, default=results.ROWS)
     p.add_argument("--prior", type=Path, default=results.PRIOR)
+    p.add_argument("--embed", type=Path, nargs="*", default=None,
+                   help="pages whose marked blocks get compact tables (default: method.md beside --out)")  # fmt: skip
     a = p.parse_args(argv)
-    text = results.write(a.out, a.root, rows=a.rows, prior=a.prior)
+    docs = a.embed if a.embed is not None else [a.out.parent / "method.md"]
+    text = results.write(
+        a.out, a.root, tuple(d for d in docs if d.is_file()), rows=a.rows, prior=a.prior
+    )
     print(f"wrote {a.out} ({len(text.splitlines())} lines)")
     return 0
 

@@ -339,9 +339,63 @@ def render(root: Path = Path("."), rows: Path = ROWS, prior: Path = PRIOR, conf:
     return "\n".join(out) + "\n"
 
 
-def write(out: Path, root: Path = Path("."), **kw) -> str:
+BEGIN = "<!-- python -m rmpl.report results writes table {id} here; do not edit -->"
+END = "<!-- end of table {id} -->"
+
+
+def _mean_std(st: Stat) -> str:
+    if st.seed_std is None:
+        return f"{100 * st.rate:.0f}"
+    return f"{100 * st.seed_mean:.0f} ± {100 * st.seed_std:.0f}"
+
+
+def compact(table: dict, root: Path) -> list[str]:
+    """A short table of a table without parts, for another page: per row the seeds, success and
+    success + near goal (the per-seed mean ± std), the pooled share of trials that collided,
+    and the best periodic validation success (the mean over the row's runs)."""
+    out = ["| configuration | seeds | test success % | success + near goal % | collided % | best validation % |",
+           "|---|---|---|---|---|---|"]  # fmt: skip
+    for row in (r for r in table["rows"] if r.get("files")):
+        c = row_cells(row, None, [None], root)[None]
+        label = row["label"]
+        if c is None:
+            out.append(f"| {label} | not run | | | | |")
+            continue
+        best = [max(e["success_rate"] for e in run.evals)
+                for run in map(load_run, row_runs(row, root)) if run.evals]  # fmt: skip
+        val = f"{100 * sum(best) / len(best):.0f}" if best else "–"
+        out.append(
+            f"| {label} | {c.seeds} | {_mean_std(c.stats['success'])} | "
+            f"{_mean_std(c.stats['success + near goal'])} | "
+            f"{100 * c.shares['failure_collision']:.0f} | {val} |"
+        )
+    return out
+
+
+def embed(doc: Path, root: Path = Path("."), rows: Path = ROWS) -> bool:
+    """Rewrite, in ``doc``, each block between :data:`BEGIN` and :data:`END` of a table id with
+    :func:`compact` of that table; True when ``doc`` changed."""
+    text = Path(doc).read_text()
+    new = text
+    for t in yaml.safe_load(Path(rows).read_text()).get("tables") or []:
+        b, e = BEGIN.format(id=t["id"]), END.format(id=t["id"])
+        if b in new:
+            if e not in new[new.index(b) :]:
+                raise ReportError(f"{doc}: {b!r} without {e!r}")
+            head, rest = new.split(b, 1)
+            new = "\n".join([head + b, *compact(t, Path(root)), e + rest.split(e, 1)[1]])
+    if new != text:
+        Path(doc).write_text(new)
+    return new != text
+
+
+def write(out: Path, root: Path = Path("."), embed_in: tuple[Path, ...] = (), **kw) -> str:
+    """The page into ``out``, its figures into img/ beside it, and the compact tables into the
+    marked blocks of ``embed_in`` (:func:`embed`)."""
     out = Path(out)
     text = render(root, img=out.parent / "img", **kw)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
+    for doc in embed_in:
+        embed(doc, root, kw.get("rows", ROWS))
     return text

@@ -59,11 +59,12 @@ def _colors(groups):
     return {g.name: cyc[i % len(cyc)] for i, g in enumerate(groups)}
 
 
-def _save(fig, out_dir: Path, stem: str) -> list[Path]:
+def _save(fig, out_dir: Path, stem: str, bottom: float = 0.02) -> list[Path]:
+    """PNG and SVG of ``fig``; ``bottom``: the share of the height kept below the axes (a legend)."""
     paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.svg"]
     note = "curves: mean ± std over seeds on a common env-step grid; dotted: fewer than all seeds (partial runs)"
     fig.text(0.005, 0.003, note, fontsize=7, color="0.4")
-    fig.tight_layout(rect=(0, 0.02, 1, 1))
+    fig.tight_layout(rect=(0, bottom, 1, 1))
     for p in paths:
         fig.savefig(p, dpi=120)
     plt.close(fig)
@@ -92,23 +93,25 @@ def reward_figure(groups: list[Group], out_dir: Path, window: int = WINDOW) -> l
 
 def success_figure(groups: list[Group], out_dir: Path, window: int = WINDOW) -> list[Path]:
     col = _colors(groups)
-    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(15, 4.2), sharey=True)
+    fig, (a1, a2, a3) = plt.subplots(1, 3, figsize=(15, 4.2 + 0.3 * len(groups)), sharey=True)
     for g in groups:
         band(a1, *success_curves(g, window), g.label, col[g.name])
-        grid, Y = eval_curves(g)
-        band(a2, grid, Y, g.label, col[g.name], ls="o-")
-        band(a3, *eval_curves(g, "collision_rate"), f"{g.label}: collision", col[g.name], ls="o-")
-        band(a3, *eval_curves(g, "near_goal_rate"), f"{g.label}: near goal", col[g.name], ls="s--")
-    a1.set_title(f"training episodes (exploring), running mean of {window}")
-    a2.set_title("periodic deterministic evaluation: success")
-    a3.set_title("the same evaluations: collision (o-), near goal (s--)")
+        band(a2, *eval_curves(g), g.label, col[g.name], ls="o-")
+        band(a3, *eval_curves(g, "collision_rate"), None, col[g.name], ls="o-")
+        band(a3, *eval_curves(g, "near_goal_rate"), None, col[g.name], ls="s--")
+    a1.set_title(f"training episodes (exploring): success,\nrunning mean of {window}", fontsize=10)
+    a2.set_title("periodic deterministic evaluation:\nsuccess", fontsize=10)
+    a3.set_title("the same evaluations:\ncollision (o-), near goal (s--)", fontsize=10)
     a1.set_ylabel("rate")
     for a in (a1, a2, a3):
         a.set_xlabel("env steps")
         a.set_ylim(-0.03, 1.03)
         a.grid(alpha=0.3)
-        a.legend(loc="best")
-    return _save(fig, out_dir, "success")
+    handles, names = a2.get_legend_handles_labels()
+    bottom = 0.05 + 0.045 * len(groups)
+    fig.legend(handles, names, loc="lower center", bbox_to_anchor=(0.5, 0.03), fontsize=8,
+               frameon=False)  # fmt: skip
+    return _save(fig, out_dir, "success", bottom)
 
 
 def learning_curves(groups: list[Group], out: Path, title: str) -> list[Path]:

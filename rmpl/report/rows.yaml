@@ -16,6 +16,12 @@ tables:
     title: "A: one obstacle, RPL and VL (paper Sec. V-A)"
     experiment: rpl_single
     curves: [recipe_paper_rpl, recipe_paper_vl, recommended_rpl, recommended_vl]  # the paper's Fig. 3
+    text: >-
+      Under the protocol only the floors are measured so far: the RMPflow baseline alone collides
+      on most test scenes and the oracle (the collision leaf on the true obstacles) solves every one,
+      so a learned residual's worth lies between the two. The learned rows wait for their runs (the
+      commands below); the prior rows are the research log's, on other scenes, and say what to expect,
+      not what was measured here. The paper's method from the reward alone is in its own table below.
     rows:
       - {id: paper_rpl, label: "paper, RPL", paper: {success: 84, std: 6, seeds: 5}}
       - {id: paper_vl, label: "paper, VL", paper: {success: 39, std: 27, seeds: 5}}
@@ -63,39 +69,46 @@ tables:
     experiment: rpl_single
     curves: [paper, reward, boost, offset, bound, nstep, explore]
     bars: true
+    text: >-
+      The paper's configuration (#0) learns nothing in 300k steps on any of its three seeds: no
+      test trial succeeds, most end at the horizon short of the goal and the rest collide
+      (docs/method.md has the diagnosis). The five non-teacher changes together (#1) learn part of
+      A from the reward alone, with a wide spread between seeds, and stay far below the teacher
+      recipe and below the oracle floor. #2-#6, one change each against #0, measure which of the five carries
+      the gain; a row without files is not run yet.
     rows:
       - id: paper
-        label: "`recipe=paper` (0: the paper, Appendix A.2)"
+        label: "#0 the paper, Appendix A.2: `recipe=paper`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: sweeps/rpl_single/obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: reward
-        label: "`recipe=reward` (1: 2-6 together)"
+        label: "#1 #2-#6 together: `recipe=reward`"
         train: python -m rmpl.train experiment=rpl_single recipe=reward obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: sweeps/rpl_single/obs=state,recipe=reward,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: boost
-        label: "2: near-goal boost, `rmp.baseline_near_boost=10`"
+        label: "#2 near-goal boost: `rmp.baseline_near_boost=10`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper rmp.baseline_near_boost=10 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: sweeps/rpl_single/obs=state,recipe=paper,rmp.baseline_near_boost=10,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: offset
-        label: "3: no +0.75 offset, `env.dist_offset=0`"
+        label: "#3 no +0.75 reward offset: `env.dist_offset=0`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper env.dist_offset=0 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: sweeps/rpl_single/env.dist_offset=0,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: bound
-        label: "4: action bound 1, `rmp.action_scale=1`"
+        label: "#4 action bound 1: `rmp.action_scale=1`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper rmp.action_scale=1 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: sweeps/rpl_single/obs=state,recipe=paper,rmp.action_scale=1,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: nstep
-        label: "5: n = 3, `algo.n_step=3`"
+        label: "#5 n = 3: `algo.n_step=3`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: sweeps/rpl_single/algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: explore
-        label: "6: exploration 0.3 -> 0.1 over 50k"
+        label: "#6 exploration 0.3 -> 0.1 over 50k: `algo.sigma_*`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper algo.sigma_init=0.3 algo.sigma_end=0.1 algo.sigma_anneal_steps=50000 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: sweeps/rpl_single/algo.sigma_anneal_steps=50000,algo.sigma_end=0.1,algo.sigma_init=0.3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
@@ -108,6 +121,10 @@ tables:
     title: "B: trained on 3 obstacles, evaluated on 1, 2 and 3 (paper Sec. V-B)"
     experiment: rpl_multi
     parts: {by: num_obstacles, values: [1, 2, 3]}
+    text: >-
+      Under the protocol only the floors are measured so far: the RMPflow baseline alone fails on almost
+      every test scene with two or three obstacles, the oracle succeeds on almost all. The learned
+      rows, and the paper's configuration from the reward alone at 1M steps, wait for their runs.
     rows:
       - id: paper
         label: paper
@@ -152,6 +169,10 @@ tables:
     title: "C: trained on cuboids and spheres, evaluated on them and on the unseen cylinder (paper Sec. V-C)"
     experiment: rpl_seen_shapes
     parts: {by: files, values: [seen shapes, cylinder]}
+    text: >-
+      Under the protocol only the floors are measured so far: the RMPflow baseline alone fails on almost
+      every scene of either shape set, the oracle succeeds on almost all, the cylinder included. The
+      learned rows wait for their runs.
     rows:
       - id: paper
         label: paper

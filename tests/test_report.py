@@ -355,3 +355,19 @@ def test_results_page_states_each_rows_compute_and_draws_as_learning_curves(swee
     assert host()["cpu"] in line and "not recorded" not in line
     png = tmp_path / "img" / "results_A_curves.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](img/results_A_curves.png)" in text
+
+
+def test_group_by_dir_labels_keep_the_overrides_that_differ(sweep, tmp_path):
+    import shutil
+
+    _, runs = sweep
+    for name in (
+        "obs=state,recipe=paper,seed=0",
+        "obs=state,recipe=reward,seed=0",
+        "obs=state,seed=0",
+    ):
+        shutil.copytree(runs[0], tmp_path / name)
+    groups = report.group_runs(report.find_runs([tmp_path]), by="dir")
+    labels = {g.name: g.label for g in groups}
+    assert labels == {"obs=state": "RPL (default)", "obs=state,recipe=paper": "RPL (recipe=paper)",
+                      "obs=state,recipe=reward": "RPL (recipe=reward)"}  # fmt: skip

@@ -2,7 +2,9 @@
 
 A DIR is a run directory (``episodes.jsonl`` in it) or anything above run directories (a sweep
 ``sweeps/rpl_single/`` with ``seed=0/ ...``). Runs are grouped by the config's ``name``; a group
-is labelled ``RPL (name)`` when the baseline RMP is on and ``VL (name)`` when it is off.
+is labelled ``RPL (name)`` when the baseline RMP is on and ``VL (name)`` when it is off. Grouped
+by directory, the label keeps the overrides that tell the groups apart (``RPL (recipe=paper)``
+for ``obs=state,recipe=paper`` beside ``obs=state,recipe=reward``).
 
 Curves across seeds: each seed's curve y_i(x) (x = env steps) is linearly interpolated onto a
 common grid x_1..x_G spanning the union of the seeds' ranges (no extrapolation: a seed counts
@@ -174,6 +176,11 @@ def group_runs(runs: list[Run], by: str = "experiment") -> list[Group]:
         groups[key].runs.append(r)
     for g in groups.values():
         g.runs.sort(key=lambda r: (r.seed is None, r.seed, str(r.path)))
+    if by == "dir" and len(groups) > 1:  # label by what tells the variants apart
+        common = set.intersection(*(set(k.split(",")) for k in groups))
+        for k, g in groups.items():
+            rest = ",".join(t for t in k.split(",") if t not in common) or "default"
+            g.label = g.label.replace(f"({k})", f"({rest})")
     return list(groups.values())
 
 

@@ -107,11 +107,18 @@ def find_checkpoints(cfg: DictConfig) -> list[Path]:
     for root in (Path("sweeps") / exp, Path("outputs") / "train" / exp):
         if root.is_dir():
             found += [f.parent for f in root.rglob("finished")]
-    if not found:
-        raise UsageError(
-            f"no finished run of experiment {exp!r} under sweeps/{exp} or outputs/train/{exp}; "
-            f"make one with: python -m rmpl.train experiment={exp} seed=0..4"
+    # a run checked out from git holds its results only (sweeps/README.md): nothing to evaluate
+    kept = [d for d in found if (d / "checkpoint.pt").is_file()]
+    if not kept:
+        held = (
+            f"; {len(found)} hold results only, no checkpoint.pt (as checked out)" if found else ""
         )
+        raise UsageError(
+            f"no finished run of experiment {exp!r} with a checkpoint under sweeps/{exp} or "
+            f"outputs/train/{exp}{held}; make one with: python -m rmpl.train experiment={exp} "
+            "seed=0..4"
+        )
+    found = kept
     found.sort(key=lambda d: (d / "finished").stat().st_mtime, reverse=True)
     return [d / "checkpoint.pt" for d in found]
 

@@ -146,6 +146,22 @@ def test_no_run_names_the_training_command(tmp_path):
     assert "python -m rmpl.train experiment=rpl_seen_shapes seed=0..4" in p.stdout + p.stderr
 
 
+def test_runs_checked_out_with_results_only_are_not_evaluated(tmp_path):
+    """A finished run as git holds it (results, no checkpoint.pt; sweeps/README.md) is skipped,
+    and when no other run is there the one error line says so."""
+    run = tmp_path / "sweeps" / "rpl_seen_shapes" / "seed=0"
+    run.mkdir(parents=True)
+    (run / "finished").write_text("{}")
+    p = subprocess.run(
+        [sys.executable, "-m", "rmpl.eval", "experiment=generalize_unseen", f"hydra.run.dir={tmp_path}/e"],
+        cwd=tmp_path, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert p.returncode == 2, p.stdout + p.stderr
+    err = [ln for ln in (p.stdout + p.stderr).splitlines() if ln.startswith("error:")]
+    assert len(err) == 1 and "1 hold results only, no checkpoint.pt" in err[0], err
+    assert "Traceback" not in p.stderr
+
+
 def test_grid_cell_drops_only_the_seed():
     assert (
         grid_cell(Path("sweeps/x/rmp.action_scale=2,seed=3/checkpoint.pt")) == "rmp.action_scale=2"

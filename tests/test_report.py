@@ -357,6 +357,48 @@ def test_results_page_states_each_rows_compute_and_draws_as_learning_curves(swee
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and "](img/results_A_curves.png)" in text
 
 
+@pytest.mark.slow
+def test_the_files_git_tracks_of_a_run_rebuild_the_results_page(sweep, tmp_path):
+    """.gitignore keeps a run's results (sweeps/README.md): the page built from only the files it
+    does not ignore is the page built from the whole runs, and the heavy files stay out."""
+    import shutil
+    import subprocess
+
+    from rmpl.report import results
+
+    _, runs = sweep
+    full, kept = tmp_path / "full", tmp_path / "kept"
+    for i, rd in enumerate(runs):
+        dst = full / "sweeps" / "rpl_single" / f"seed={i}"
+        shutil.copytree(rd, dst)
+        label = f"learned seed={i}"
+        doc = {"per_checkpoint": [{"label": label, "checkpoint": str(dst / "checkpoint.pt")}],
+               "per_trial": [{"scene_seed": 9_000_000 + k, "outcome": ("success", "failure")[k % 2],
+                              "group": label, "collided": k % 2 == 1} for k in range(4)]}  # fmt: skip
+        (dst / "eval_rpl_single,eval.scenes=test,eval.trials=100.json").write_text(json.dumps(doc))
+    floor = full / "outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json"
+    floor.parent.mkdir(parents=True)
+    floor.write_text(json.dumps({"per_trial": [{"scene_seed": 9_000_000, "outcome": "failure"}]}))
+    rel = sorted(str(f.relative_to(full)) for f in full.rglob("*") if f.is_file())
+    ignored = set(
+        subprocess.run(
+            ["git", "check-ignore", "--no-index", "--stdin"],
+            input="\n".join(rel), cwd=ROOT, capture_output=True, text=True,
+        ).stdout.split("\n")
+    )  # fmt: skip
+    tracked = [r for r in rel if r not in ignored]
+    for r in tracked:
+        (kept / r).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(full / r, kept / r)
+    names = {Path(r).name for r in tracked}
+    assert {"finished", "episodes.jsonl", "evals.jsonl", "config.yaml", "eval.json"} <= names
+    assert not any(n.endswith((".pt", ".rrd", ".memmap")) for n in names), names
+    assert any(r.startswith("sweeps/rpl_single/seed=0/replay") for r in rel)  # ...left out
+    page = results.render(full, img=tmp_path / "img_full")
+    assert "- recommended, RPL: 2 run(s)" in page and "core-hours" in page
+    assert results.render(kept, img=tmp_path / "img_kept") == page
+
+
 def test_group_by_dir_labels_keep_the_overrides_that_differ(sweep, tmp_path):
     import shutil
 

@@ -391,7 +391,9 @@ def test_the_files_git_tracks_of_a_run_rebuild_the_results_page(sweep, tmp_path)
         (kept / r).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(full / r, kept / r)
     names = {Path(r).name for r in tracked}
-    assert {"finished", "episodes.jsonl", "evals.jsonl", "config.yaml", "eval.json"} <= names
+    assert {"finished", "episodes.jsonl", "evals.jsonl", "config.yaml"} <= names
+    assert str(floor.relative_to(full)) in ignored  # outputs/ is never committed: floors rerun
+    shutil.copytree(full / "outputs", kept / "outputs")  # ...as a fresh machine would
     assert not any(n.endswith((".pt", ".rrd", ".memmap")) for n in names), names
     assert any(r.startswith("sweeps/rpl_single/seed=0/replay") for r in rel)  # ...left out
     page = results.render(full, img=tmp_path / "img_full")

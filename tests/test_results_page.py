@@ -205,3 +205,41 @@ def test_a_compact_table_is_written_into_the_marked_block_of_another_page(tree):
     doc.write_text(f"{b}\nno end marker\n")
     with pytest.raises(results.ReportError):
         results.embed(doc, tree, rows)
+
+
+def test_a_row_measured_before_git_kept_its_files_shows_that_commits_numbers_marked(tmp_path):
+    rows = [{"id": r, "label": r, "eval": "python -m rmpl.eval", "files": f"sweeps/{r}/eval_x.json"}
+            for r in ("gone", "back")]  # fmt: skip
+    spec = tmp_path / "rows.yaml"
+    spec.write_text(yaml.safe_dump({"tables": [{"id": "X", "title": "X", "rows": rows}]}))
+    nums = {"seeds": 3, "trials": 300, "success": [31.3, 2.7, 10.6], "near_goal": [10.3, 1.6, 5.9],
+            "failure": [58.3, 2.9, 5.0], "success_near_goal": [41.7, 2.9, 5.0], "collided": 45,
+            "best_validation": 45, "compute": "3 run(s): 2.5 core-hours"}  # fmt: skip
+    lost = [{"table": "X", "row": r, **nums} for r in ("gone", "back")]
+    prior = tmp_path / "prior.yaml"
+    prior.write_text(yaml.safe_dump({"commit": "c0", "rows": [], "lost": {"commit": "abc123", "rows": lost}}))  # fmt: skip
+    back = tmp_path / "sweeps" / "back" / "eval_x.json"  # the rerun of "back": one seed, 2 of 4
+    back.parent.mkdir(parents=True)
+    back.write_text(json.dumps(_eval_doc("rpl_single", {None: {None: [S, S, F, F]}})))
+    text = results.render(tmp_path, rows=spec, prior=prior)
+    lines = text.splitlines()
+    assert "| gone (1) | files lost: measured at commit abc123, below |" in text
+    k = 94  # 31.3% of 300 trials
+    lo, hi = (100 * v for v in results.stats.wilson(k, 300))
+    mark = "| ↳ measured under the protocol at commit abc123, files lost | "
+    want = f"{mark}31.3 [{lo:.1f}, {hi:.1f}] ±2.7; 31.3 ± 10.6 | "
+    assert lines[lines.index(next(x for x in lines if x.startswith("| gone (1)"))) + 1].startswith(want)  # fmt: skip
+    i = lines.index(next(x for x in lines if x.startswith("| back (1)")))
+    assert lines[i].split(" | ")[1].startswith("50.0 [") and lines[i + 1].startswith(want)
+    assert "- gone: at commit abc123 (files lost): 3 run(s): 2.5 core-hours" in text
+    assert "measured under the protocol before git kept run files" in text
+    # the compact table: the lost numbers in the row, or under the rerun's line
+    short = results.compact(yaml.safe_load(spec.read_text())["tables"][0], tmp_path,
+                            yaml.safe_load(prior.read_text())["lost"])  # fmt: skip
+    assert "| gone | 3, at commit abc123, files lost | 31 ± 11 | 42 ± 5 | 45 | 45 |" in short
+    j = next(n for n, x in enumerate(short) if x.startswith("| back | 1 | 50 | 50 |"))
+    assert short[j + 1] == "| ↳ at commit abc123, files lost | 3 | 31 ± 11 | 42 ± 5 | 45 | 45 |"
+    # a lost entry without its numbers is one clear error
+    prior.write_text(yaml.safe_dump({"commit": "c0", "rows": [], "lost": {"commit": "abc123", "rows": [{"table": "X", "row": "gone", "seeds": 1, "trials": 1}]}}))  # fmt: skip
+    with pytest.raises(results.ReportError, match="needs success"):
+        results.render(tmp_path, rows=spec, prior=prior)

@@ -49,3 +49,27 @@ rows:
      seeds: 1, parts: {cylinder: {success: 96, near_goal: 0, failure: 4, trials: 100}}}
   - {table: C, row: floor_oracle, old: generalize_unseen_state policy=oracle,
      parts: {cylinder: {success: 96, near_goal: 4, failure: 0, trials: 50}}}
+# Rows measured under the protocol, on its test scenes, at commit f9e357d, before git kept a run's
+# result files (sweeps/README.md): the run folders were lost with the machine that made them.
+# docs/results.md shows each under its row as "measured at commit f9e357d, files lost", with the
+# numbers that commit's docs/results.md gave: per outcome [pooled rate, scene-clustered standard
+# error, per-seed sample std (null: one seed)] in %; `collided` (% of trials) and
+# `best_validation` (mean best periodic validation success, %) for the compact table; `compute`:
+# that page's training-compute line. Rerunning the row's command (deterministic on CPU) gives the
+# files back; the entry then stays as the check that the rerun reproduced it.
+lost:
+  commit: f9e357d
+  rows:
+    - {table: R, row: paper, seeds: 3, trials: 300, success: [0, 0, 0], near_goal: [0, 0, 0],
+       failure: [100, 0, 0], success_near_goal: [0, 0, 0], collided: 38, best_validation: 0,
+       compute: "3 run(s): 2.7 core-hours of CPU time, 4.8 h wall-clock in all; CPU not recorded"}
+    - {table: R, row: reward, seeds: 3, trials: 300, success: [31.3, 2.7, 10.6],
+       near_goal: [10.3, 1.6, 5.9], failure: [58.3, 2.9, 5.0], success_near_goal: [41.7, 2.9, 5.0],
+       collided: 45, best_validation: 45,
+       compute: "3 run(s): 2.5 core-hours of CPU time, 3.6 h wall-clock in all; AMD EPYC (2 logical CPUs, cpu); 2 run(s): CPU not recorded"}
+    - {table: R, row: boost, seeds: 1, trials: 100, success: [0, 0, null], near_goal: [0, 0, null],
+       failure: [100, 0, null], success_near_goal: [0, 0, null], collided: 30, best_validation: 0,
+       compute: "1 run(s): 0.6 core-hours of CPU time, 0.7 h wall-clock in all; AMD EPYC (2 logical CPUs, cpu)"}
+    - {table: R, row: offset, seeds: 1, trials: 100, success: [0, 0, null], near_goal: [0, 0, null],
+       failure: [100, 0, null], success_near_goal: [0, 0, null], collided: 76, best_validation: 0,
+       compute: "1 run(s): 0.9 core-hours of CPU time, 1.0 h wall-clock in all; AMD EPYC (2 logical CPUs, cpu)"}

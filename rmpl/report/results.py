@@ -8,7 +8,8 @@ match are pooled: a copy ``eval_NAME...json`` beside a checkpoint gives that che
 per (run, scene, obstacle count). For success, near goal, failure and success + near goal: the
 rate over the pooled trials with its Wilson 95% interval and its scene-clustered standard error
 (:mod:`rmpl.report.stats`), and the mean +- sample std of the per-run rates. A row
-without any file says "not run". Tables with parts get outcome bars (:mod:`rmpl.report.bars`)
+without any file says "not run"; a row that prior.yaml's ``lost`` holds (measured under the
+protocol before git kept run files) also shows those numbers, marked as such. Tables with parts get outcome bars (:mod:`rmpl.report.bars`)
 of their measured rows, as img/results_TABLE.png beside the page (a table without parts with
 ``bars: true``); a table's ``curves`` (row ids)
 get the rows' validation success over env steps and wall-clock (:func:`figures.learning_curves`),
@@ -142,6 +143,31 @@ def from_numbers(d: dict) -> Cell:
     return Cell(out, seeds, trials)
 
 
+LOST_KEYS = ("success", "near_goal", "failure", "success_near_goal")
+
+
+def from_lost(d: dict) -> Cell:
+    """A cell of a prior.yaml ``lost`` entry: per outcome [pooled rate, scene-clustered standard
+    error, per-seed std] in %; with the same trials per seed the per-seed mean is the pooled rate,
+    and the Wilson interval follows from it and ``trials``."""
+    seeds, trials = int(d["seeds"]), int(d["trials"])
+    out = {}
+    for name, key in zip(OUTCOMES, LOST_KEYS):
+        try:
+            rate, se, std = d[key]
+        except (KeyError, TypeError, ValueError):
+            raise ReportError(f"prior.yaml: lost row {d.get('row')!r} needs {key}: [rate, se, std]") from None  # fmt: skip
+        r = float(rate) / 100
+        sd = None if std is None or seeds < 2 else float(std) / 100
+        out[name] = Stat(r, stats.wilson(round(r * trials), trials), float(se) / 100, r if sd is not None else None, sd)  # fmt: skip
+    return Cell(out, seeds, trials)
+
+
+def lost_entry(lost: dict, table: dict, row: dict) -> dict | None:
+    """The prior.yaml ``lost`` entry of ``row`` of ``table``, if any."""
+    return next((d for d in lost.get("rows") or [] if d.get("table") == table["id"] and d.get("row") == row["id"]), None)  # fmt: skip
+
+
 def _stat(s: Stat | None) -> str:
     """``pooled [Wilson] ±SE; mean ± std`` in %, the parts that are known."""
     if s is None:
@@ -227,6 +253,13 @@ def compute(runs: list[Path]) -> str | None:
     return line + (f"; {unfinished} run(s) not finished" if unfinished else "")
 
 
+def _lost_compute(lost: dict, table: dict, row: dict) -> str | None:
+    gone = lost_entry(lost, table, row)
+    if not gone or not gone.get("compute"):
+        return None
+    return f"at commit {lost['commit']} (files lost): {gone['compute']}"
+
+
 def _title(by: str | None, part) -> str:
     if by is None:
         return "test scenes"
@@ -249,6 +282,7 @@ def _prior_label(p: dict, default_perception: str | None, commit: str) -> str:
 
 def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | None) -> list[str]:
     by, parts = _parts(table)
+    lost = prior.get("lost") or {}
     with_part = by is not None
     perception = resolved_group("perception", table.get("experiment"), conf)
     out = ["", f"## {table['title']}", ""]
@@ -267,13 +301,20 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
         ref = commands.setdefault(key, len(commands) + 1)
         label = f"{label} ({ref})"
         got = row_cells(row, by, parts, root)
+        gone = lost_entry(lost, table, row)
+        if gone and with_part:
+            raise ReportError(f"prior.yaml: lost row {row['id']!r}: only tables without parts")
         if any(c is not None for c in got.values()):
             out += [_line(label, p, c, with_part) for p, c in got.items()]
             name = row["label"].replace("`", "")
             measured[name] = {_title(by, p): c.shares for p, c in got.items() if c is not None}
         else:
             why = f"not run: {row['not_run']}" if row.get("not_run") else "not run"
+            why = "files lost: measured at commit " + lost["commit"] + ", below" if gone else why
             out.append(_line(label, ", ".join(map(str, parts)), None, with_part, why))
+        if gone:
+            lab = f"↳ measured under the protocol at commit {lost['commit']}, files lost"
+            out.append(_line(lab, None, from_lost(gone), with_part))
         for p in prior["rows"]:
             if p.get("table") == table["id"] and p.get("row") == row["id"]:
                 lab = _prior_label(p, perception, prior["commit"])
@@ -289,6 +330,7 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
         out.append(f"{i}. " + ", then ".join(steps))
     runs = {r["id"]: row_runs(r, root) for r in table["rows"] if r.get("files")}
     lines = [(r, compute(runs[r["id"]])) for r in table["rows"] if r["id"] in runs]
+    lines = [(r, c or _lost_compute(lost, table, r)) for r, c in lines]
     if any(c for _, c in lines):
         out += ["", "Training compute per row (each run's `finished` record; evaluations not counted):", ""]  # fmt: skip
         out += [f"- {r['label']}: {c}" for r, c in lines if c]
@@ -334,6 +376,12 @@ def render(root: Path = Path("."), rows: Path = ROWS, prior: Path = PRIOR, conf:
         "Rows marked prior come from rmpl/report/prior.yaml: numbers of commit 8aa7a3b, measured",
         "before the protocol on other scenes; that commit's docs/results.md is the research log.",
     ]
+    if (old.get("lost") or {}).get("rows"):
+        out += [
+            f'Rows marked "measured under the protocol at commit {old["lost"]["commit"]}, files lost" were',
+            "measured under the protocol before git kept run files (sweeps/README.md); their numbers",
+            "are that commit's page's, and the row's command makes the files again.",
+        ]
     for t in tables:
         out += render_table(t, Path(root), old, conf, img)
     return "\n".join(out) + "\n"
@@ -349,17 +397,26 @@ def _mean_std(st: Stat) -> str:
     return f"{100 * st.seed_mean:.0f} ± {100 * st.seed_std:.0f}"
 
 
-def compact(table: dict, root: Path) -> list[str]:
+def compact(table: dict, root: Path, lost: dict | None = None) -> list[str]:
     """A short table of a table without parts, for another page: per row the seeds, success and
     success + near goal (the per-seed mean ± std), the pooled share of trials that collided,
-    and the best periodic validation success (the mean over the row's runs)."""
+    and the best periodic validation success (the mean over the row's runs); a row in ``lost``
+    (prior.yaml) also gets the numbers measured at its commit, marked as such."""
+    lost = lost or {}
     out = ["| configuration | seeds | test success % | success + near goal % | collided % | best validation % |",
            "|---|---|---|---|---|---|"]  # fmt: skip
     for row in (r for r in table["rows"] if r.get("files")):
         c = row_cells(row, None, [None], root)[None]
         label = row["label"]
+        gone = lost_entry(lost, table, row)
+        if gone:
+            g = from_lost(gone)
+            where = f"at commit {lost['commit']}, files lost"
+            lead = f"| {label} | {g.seeds}, {where}" if c is None else f"| ↳ {where} | {g.seeds}"
+            tail = f"{_mean_std(g.stats['success'])} | {_mean_std(g.stats['success + near goal'])} | {gone['collided']:.0f} | {gone['best_validation']:.0f} |"  # fmt: skip
+            lost_line = f"{lead} | {tail}"
         if c is None:
-            out.append(f"| {label} | not run | | | | |")
+            out.append(lost_line if gone else f"| {label} | not run | | | | |")
             continue
         best = [max(e["success_rate"] for e in run.evals)
                 for run in map(load_run, row_runs(row, root)) if run.evals]  # fmt: skip
@@ -369,13 +426,16 @@ def compact(table: dict, root: Path) -> list[str]:
             f"{_mean_std(c.stats['success + near goal'])} | "
             f"{100 * c.shares['failure_collision']:.0f} | {val} |"
         )
+        if gone:
+            out.append(lost_line)
     return out
 
 
-def embed(doc: Path, root: Path = Path("."), rows: Path = ROWS) -> bool:
+def embed(doc: Path, root: Path = Path("."), rows: Path = ROWS, prior: Path | None = PRIOR) -> bool:
     """Rewrite, in ``doc``, each block between :data:`BEGIN` and :data:`END` of a table id with
     :func:`compact` of that table; True when ``doc`` changed."""
     text = Path(doc).read_text()
+    lost = (yaml.safe_load(Path(prior).read_text()) or {}).get("lost") if prior else None
     new = text
     for t in yaml.safe_load(Path(rows).read_text()).get("tables") or []:
         b, e = BEGIN.format(id=t["id"]), END.format(id=t["id"])
@@ -383,7 +443,7 @@ def embed(doc: Path, root: Path = Path("."), rows: Path = ROWS) -> bool:
             if e not in new[new.index(b) :]:
                 raise ReportError(f"{doc}: {b!r} without {e!r}")
             head, rest = new.split(b, 1)
-            new = "\n".join([head + b, *compact(t, Path(root)), e + rest.split(e, 1)[1]])
+            new = "\n".join([head + b, *compact(t, Path(root), lost), e + rest.split(e, 1)[1]])
     if new != text:
         Path(doc).write_text(new)
     return new != text
@@ -397,5 +457,5 @@ def write(out: Path, root: Path = Path("."), embed_in: tuple[Path, ...] = (), **
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     for doc in embed_in:
-        embed(doc, root, kw.get("rows", ROWS))
+        embed(doc, root, kw.get("rows", ROWS), kw.get("prior", PRIOR))
     return text

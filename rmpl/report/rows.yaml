@@ -17,11 +17,14 @@ tables:
     experiment: rpl_single
     curves: [recipe_paper_rpl, recipe_paper_vl, recommended_rpl, recommended_vl]  # the paper's Fig. 3
     text: >-
-      Under the protocol only the floors are measured so far: the RMPflow baseline alone collides
-      on most test scenes and the oracle (the collision leaf on the true obstacles) solves every one,
-      so a learned residual's worth lies between the two. The learned rows wait for their runs (the
-      commands below); the prior rows are the research log's, on other scenes, and say what to expect,
-      not what was measured here. The paper's method from the reward alone is in its own table below.
+      Under the protocol the privileged-state row and the floors are measured: the RMPflow baseline
+      alone collides on most test scenes, and the oracle (the collision leaf on the true obstacles)
+      solves every one. With the obstacles' true state in place of the image, the recommended recipe
+      solves every test scene too, on each of its three seeds at the protocol's 100k steps, so with
+      privileged state learning closes the whole gap the baseline leaves. What perception costs is
+      what the image rows will say; they wait for their runs (the commands below). The prior rows are
+      the research log's, on other scenes, and say what to expect, not what was measured here. The
+      paper's method from the reward alone is in its own table below.
     rows:
       - {id: paper_rpl, label: "paper, RPL", paper: {success: 84, std: 6, seeds: 5}}
       - {id: paper_vl, label: "paper, VL", paper: {success: 39, std: 27, seeds: 5}}
@@ -72,10 +75,13 @@ tables:
     text: >-
       The paper's configuration (#0) learns nothing in 300k steps on any of its three seeds: no
       test trial succeeds, most end at the horizon short of the goal and the rest collide
-      (docs/method.md has the diagnosis). The five non-teacher changes together (#1) learn part of
-      A from the reward alone, with a wide spread between seeds, and stay far below the teacher
-      recipe and below the oracle floor. #2-#6, one change each against #0, measure which of the five carries
-      the gain; a row without files is not run yet.
+      (docs/method.md has the diagnosis); its seed 0, trained again in a later session, gives the
+      same result. The five non-teacher changes together (#1) learn part of A from the reward alone,
+      with a wide spread between seeds. One change at a time, only n-step returns (#5) learns at
+      all: on its three seeds about as much as the five together, with a wider spread, while the
+      near-goal boost, no offset, action bound 1 and the exploration schedule each stay at zero on
+      seed 0. Both stay far below the teacher recipe (table A's `obs=state` row) and the oracle
+      floor, and far from the study's 80% stop. Rows with one seed wait for seeds 1 and 2.
     rows:
       - id: paper
         label: "#0 the paper, Appendix A.2: `recipe=paper`"

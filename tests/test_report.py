@@ -415,3 +415,24 @@ def test_group_by_dir_labels_keep_the_overrides_that_differ(sweep, tmp_path):
     labels = {g.name: g.label for g in groups}
     assert labels == {"obs=state": "RPL (default)", "obs=state,recipe=paper": "RPL (recipe=paper)",
                       "obs=state,recipe=reward": "RPL (recipe=reward)"}  # fmt: skip
+
+
+def test_the_seeds_kth_evaluations_share_one_step_of_the_curve():
+    from rmpl.report.runs import snap_steps
+
+    # evaluations every 10k steps land at the first episode end past each multiple: a few hundred
+    # steps apart between seeds; the curve has one point per evaluation, with every seed in it
+    a, b = np.array([10010.0, 20100, 30383]), np.array([10200.0, 20020, 30020])
+    sa, sb = snap_steps([a, b])
+    np.testing.assert_array_equal(sa, [10010, 20020, 30020])
+    np.testing.assert_array_equal(sb, [10010, 20020, 30020])
+    grid, Y = report.align([sa, sb], [np.array([0.0, 0.5, 0.55]), np.array([0.0, 0.1, 0.15])],
+                           grid=np.unique(np.concatenate([sa, sb])))  # fmt: skip
+    m, _, cnt = report.mean_std(Y)
+    np.testing.assert_array_equal(cnt, [2, 2, 2])
+    np.testing.assert_allclose(m, [0.0, 0.3, 0.35])
+    # a run that stopped early keeps its own range: its missing evaluations stay missing
+    sa, sc = snap_steps([a, np.array([10100.0])])
+    np.testing.assert_array_equal(sc, [10010])
+    # steps one evaluation apart are never merged
+    np.testing.assert_array_equal(snap_steps([a])[0], a)

@@ -241,15 +241,31 @@ def success_curves(g: Group, window: int = WINDOW):
     return align([r.col("step") for r in runs], ys)
 
 
+def snap_steps(steps: list[np.ndarray]) -> list[np.ndarray]:
+    """Each run's evaluation steps moved onto one shared step per cluster (its smallest step):
+    an evaluation every N steps runs at the first episode end past each multiple, so the seeds'
+    k-th evaluations differ by up to an episode. A cluster: steps closer than half the smallest
+    gap between two evaluations of one run (no snapping where no run has two)."""
+    gaps = [np.diff(s).min() for s in steps if len(s) > 1]
+    if not gaps or not steps:
+        return steps
+    tol = 0.5 * min(gaps)
+    u = np.unique(np.concatenate(steps))
+    rep = u.copy()
+    for i in range(1, len(u)):
+        rep[i] = rep[i - 1] if u[i] - rep[i - 1] < tol else u[i]
+    return [rep[np.searchsorted(u, s)] for s in steps]
+
+
 def eval_curves(g: Group, key: str = "success_rate"):
-    """Eval metric per seed on the union of the group's eval steps."""
+    """Eval metric per seed on the union of the group's eval steps, the seeds' k-th evaluations
+    on one step (:func:`snap_steps`)."""
     runs = [r for r in g.runs if r.evals]
     if not runs:
         return np.zeros(0), np.zeros((0, 0))
-    grid = np.unique(np.concatenate([r.col("step", r.evals) for r in runs]))
-    return align(
-        [r.col("step", r.evals) for r in runs], [r.col(key, r.evals) for r in runs], grid=grid
-    )
+    steps = snap_steps([r.col("step", r.evals) for r in runs])
+    grid = np.unique(np.concatenate(steps))
+    return align(steps, [r.col(key, r.evals) for r in runs], grid=grid)
 
 
 def wall_clock(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -176,9 +176,12 @@ tables:
     experiment: rpl_seen_shapes
     parts: {by: files, values: [seen shapes, cylinder]}
     text: >-
-      Under the protocol only the floors are measured so far: the RMPflow baseline alone fails on almost
-      every scene of either shape set, the oracle succeeds on almost all, the cylinder included. The
-      learned rows wait for their runs.
+      Under the protocol the privileged-state row and the floors are measured: the RMPflow baseline
+      alone fails on almost every scene of either shape set, the oracle succeeds on almost all, the
+      cylinder included. With the obstacles' true state, the recommended recipe trained on cuboids
+      and spheres does as well as the oracle on both, on each of its three seeds, the unseen cylinder
+      included: with privileged state the shape does not have to be learned. Whether the image
+      perception generalises to the cylinder is what the image rows will say; they wait for their runs.
     rows:
       - id: paper
         label: paper

@@ -413,7 +413,7 @@ def test_group_by_dir_labels_keep_the_overrides_that_differ(sweep, tmp_path):
         shutil.copytree(runs[0], tmp_path / name)
     groups = report.group_runs(report.find_runs([tmp_path]), by="dir")
     labels = {g.name: g.label for g in groups}
-    assert labels == {"obs=state": "RPL (default)", "obs=state,recipe=paper": "RPL (recipe=paper)",
+    assert labels == {"obs=state": "RPL (obs=state)", "obs=state,recipe=paper": "RPL (recipe=paper)",
                       "obs=state,recipe=reward": "RPL (recipe=reward)"}  # fmt: skip
 
 

@@ -75,7 +75,7 @@ tables:
     text: >-
       The paper's configuration (#0) learns nothing in 300k steps on any of its three seeds: no
       test trial succeeds, most end at the horizon short of the goal and the rest collide
-      (docs/method.md has the diagnosis); its seed 0, trained again in a later session, gives the
+      (docs/method.md has the diagnosis); its seed 0, trained again after its files were lost, gives the
       same result. The five non-teacher changes together (#1) learn part of A from the reward alone,
       with a wide spread between seeds. One change at a time, only n-step returns (#5) learns at
       all: on its three seeds about as much as the five together, with a wider spread, while the

@@ -178,8 +178,8 @@ def group_runs(runs: list[Run], by: str = "experiment") -> list[Group]:
         g.runs.sort(key=lambda r: (r.seed is None, r.seed, str(r.path)))
     if by == "dir" and len(groups) > 1:  # label by what tells the variants apart
         common = set.intersection(*(set(k.split(",")) for k in groups))
-        for k, g in groups.items():
-            rest = ",".join(t for t in k.split(",") if t not in common) or "default"
+        for k, g in groups.items():  # the one with nothing else is named by what all share
+            rest = ",".join(t for t in k.split(",") if t not in common) or k
             g.label = g.label.replace(f"({k})", f"({rest})")
     return list(groups.values())
 

@@ -54,6 +54,7 @@ import torch
 from omegaconf import DictConfig
 from tensordict.nn import TensorDictModuleBase
 
+from rmpl.checkpoint import load_checkpoint
 from rmpl.config import CONF_DIR, flatten, hydra_app, to_container
 from rmpl.errors import UsageError
 from rmpl.outcomes import RATES
@@ -160,8 +161,6 @@ def run_settings(tcfg: dict, where: str) -> tuple[ObsSettings, RmpSettings]:
 def load_learned(path: Path, device: str = "cpu"):
     """(checkpoint, training config dict, vae, readout) from a training checkpoint; ``readout``
     (:mod:`rmpl.perception.readout`) is None unless the run trained with ``obs.readout=true``."""
-    from rmpl.train import load_checkpoint
-
     s = load_checkpoint(path)
     if "updater" not in s or "config" not in s:
         raise UsageError(f"checkpoint={path} is not an rmpl.train checkpoint")

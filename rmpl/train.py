@@ -31,7 +31,6 @@ from __future__ import annotations
 import json
 import os
 import random
-import shutil
 import time
 from collections import deque
 from pathlib import Path
@@ -42,7 +41,16 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
-from rmpl.config import flatten, hydra_app, to_container
+from rmpl.checkpoint import (
+    clear_logs,
+    extend_run,
+    load_checkpoint,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+    truncate_logs,
+)
+from rmpl.config import hydra_app, to_container
 from rmpl.errors import UsageError
 from rmpl.memory import NStep, update_rounds
 from rmpl.settings import (
@@ -146,26 +154,6 @@ def per_beta_schedule(a: DictConfig) -> tuple[float, float, int] | None:
     return float(b0), float(b1), n
 
 
-# --------------------------------------------------------------------------- checkpoints
-def save_checkpoint(run_dir: Path, state: dict, replay, name: str = "checkpoint.pt") -> None:
-    """Atomic: replay to a fresh folder, then the state file via temp + rename, then clean up."""
-    tag = f"replay_{state['episode']:07d}"
-    rdir = run_dir / tag
-    if replay is not None:
-        if rdir.exists():
-            shutil.rmtree(rdir)
-        replay.dumps(rdir)
-        state["replay_dir"] = tag
-    tmp = run_dir / (name + ".tmp")
-    torch.save(state, tmp)
-    os.replace(tmp, run_dir / name)
-    if replay is None:
-        return  # best.pt carries no replay: the last checkpoint's replay folder stays
-    for old in run_dir.glob("replay_*"):
-        if old.name != state["replay_dir"]:
-            shutil.rmtree(old, ignore_errors=True)
-
-
 def demo_budget(T) -> dict:
     """What :meth:`Trainer.run_demos` does with the ``trainer`` config ``T``, ``debug=smoke``'s
     caps (``demo_cap``, ``bc_cap``) applied: ``demo_steps`` teacher steps, then
@@ -181,100 +169,6 @@ def demo_budget(T) -> dict:
         "bc_updates": cap(int(T.bc_pretrain_updates), T.get("bc_cap")),
         "critic_warmup_updates": cap(int(T.get("critic_warmup_updates", 0) or 0), T.get("bc_cap")),
     }
-
-
-# settings an extended run may change (trainer.extend_from); anything else must match the source.
-# The periodic evaluations do not change the training (tests/test_train.py), so their interval may;
-# the thread counts are how fast, not what, it computes (a run trained on 2 threads may go on with 1).
-EXTEND_MAY_CHANGE = (
-    "trainer.total_steps", "trainer.eval_every", "trainer.extend_from", "trainer.progress",
-    "threads", "vision.num_threads",
-)  # fmt: skip
-
-
-def extend_run(src: Path, run_dir: Path, cfg: DictConfig) -> int:
-    """Seed ``run_dir`` with run ``src``'s last checkpoint and history (``trainer.extend_from``),
-    so that training resumes from it up to the larger ``trainer.total_steps``. Returns the step
-    it starts from. Stops with a :class:`UsageError` naming the setting, and copies nothing, if
-    ``src`` has no checkpoint, has reached the budget already, or was trained with other
-    settings than ``cfg`` (apart from :data:`EXTEND_MAY_CHANGE`; settings a run from before
-    they existed lacks are not compared). The checkpoint is copied last (temp + rename), so a
-    kill mid-copy leaves a directory that the same command copies into again."""
-    name = f"trainer.extend_from={src}"
-    ckpt = src / "checkpoint.pt"
-    if not ckpt.is_file():
-        raise UsageError(f"{name}: no checkpoint.pt there (not an rmpl.train run directory)")
-    if src.resolve() == run_dir.resolve():
-        raise UsageError(f"{name} is this run's own directory")
-    state = load_checkpoint(ckpt)
-    total = int(cfg.trainer.total_steps)
-    if state["step"] >= total:
-        raise UsageError(
-            f"{name}: that run is at step {state['step']}, not below trainer.total_steps={total}"
-        )
-    mine = flatten(OmegaConf.to_container(cfg, resolve=True))
-    for key, old in flatten(state["config"]).items():
-        if key in mine and key not in EXTEND_MAY_CHANGE and mine[key] != old:
-            raise UsageError(
-                f"{name}: that run has {key}={old!r}, this one {mine[key]!r}; "
-                f"only {' and '.join(EXTEND_MAY_CHANGE[:2])} may differ"
-            )
-    run_dir.mkdir(parents=True, exist_ok=True)
-    skip = shutil.ignore_patterns("checkpoint.pt", "*.tmp", "finished", "eval_*.json", "recordings")
-    for item in src.iterdir():
-        if skip(str(src), [item.name]) or item.name in (".hydra", "config.yaml", "train.log"):
-            continue
-        if item.is_dir():
-            shutil.copytree(item, run_dir / item.name, dirs_exist_ok=True)
-        else:
-            shutil.copy2(item, run_dir / item.name)
-    (run_dir / "extended_from.json").write_text(
-        json.dumps({"run": str(src), "step": state["step"], "episode": state["episode"]})
-    )
-    tmp = run_dir / "checkpoint.pt.tmp"
-    shutil.copy2(ckpt, tmp)
-    os.replace(tmp, run_dir / "checkpoint.pt")
-    return int(state["step"])
-
-
-def load_checkpoint(path: Path) -> dict:
-    try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # noqa: BLE001 - any unreadable file is a corrupt checkpoint
-        raise UsageError(
-            f"checkpoint {path} is corrupt or truncated ({type(e).__name__}); delete it or the run dir to start over"
-        ) from None
-
-
-def rng_state(env) -> dict:
-    from rmpl.rollout import base_env_of
-
-    return {
-        "torch": torch.get_rng_state(),
-        "numpy": np.random.get_state(),
-        "python": random.getstate(),
-        "env": base_env_of(env).composer_env.random_state.get_state(),
-        # per-episode offsets of obs.readout_noise (their own generators)
-        "noise": [(t.gen.get_state(), t.offset.clone()) for t in _noise_transforms(env)],
-    }
-
-
-def _noise_transforms(env) -> list:
-    from rmpl.perception.readout import LatentReadoutTransform
-
-    return [t for t in getattr(env, "transform", []) if isinstance(t, LatentReadoutTransform)]
-
-
-def set_rng_state(env, s: dict) -> None:
-    from rmpl.rollout import base_env_of
-
-    torch.set_rng_state(s["torch"])
-    np.random.set_state(s["numpy"])
-    random.setstate(s["python"])
-    base_env_of(env).composer_env.random_state.set_state(s["env"])
-    for t, (gen, offset) in zip(_noise_transforms(env), s.get("noise", [])):
-        t.gen.set_state(gen)
-        t.offset = offset
 
 
 # --------------------------------------------------------------------------- the run
@@ -607,44 +501,6 @@ def replay_stats(replay) -> dict[str, float]:
     return out
 
 
-def _truncate_logs(run_dir: Path, episode: int, step: int) -> None:
-    """After a kill, drop the records written after the checkpoint we resume from."""
-    for name, keep in (
-        ("episodes.jsonl", lambda r: r["episode"] < episode),
-        ("evals.jsonl", lambda r: r["step"] <= step),
-    ):
-        f = run_dir / name
-        if f.exists():
-            rows = []
-            for line in f.read_text().splitlines():
-                try:
-                    r = json.loads(line)
-                except json.JSONDecodeError:
-                    continue
-                if keep(r):
-                    rows.append(line)
-            f.write_text("".join(r + "\n" for r in rows))
-    # TorchRL's CSV logger: one "step,value" row per call
-    for f in (run_dir / "logs").rglob("*.csv"):
-        rows = []
-        for line in f.read_text().splitlines():
-            try:
-                if float(line.split(",", 1)[0]) <= step:
-                    rows.append(line)
-            except ValueError:
-                rows.append(line)  # a header, if any
-        f.write_text("".join(r + "\n" for r in rows))
-
-
-def _clear_logs(run_dir: Path) -> None:
-    """A fresh start (no checkpoint): drop what a run killed before its first checkpoint wrote."""
-    import shutil
-
-    for name in ("episodes.jsonl", "evals.jsonl"):
-        (run_dir / name).unlink(missing_ok=True)
-    shutil.rmtree(run_dir / "logs", ignore_errors=True)
-
-
 def _log_episode(logger, rec: dict, step: int) -> None:
     for k in (
         "return",
@@ -765,7 +621,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     ckpt_path = run_dir / "checkpoint.pt"
     src = cfg.trainer.get("extend_from")
     if src and not ckpt_path.exists():  # once copied, a rerun resumes like any other
-        step = extend_run(Path(str(src)), run_dir, cfg)
+        step = extend_run(Path(str(src)), run_dir, OmegaConf.to_container(cfg, resolve=True))
         print(f"[rmpl.train] extending {src} from step {step} to {cfg.trainer.total_steps}")
     resume = load_checkpoint(ckpt_path) if ckpt_path.exists() else None
     tr = Trainer(cfg, run_dir)
@@ -775,10 +631,10 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         every = int(cfg.trainer.eval_every)
         if resume["config"].get("trainer", {}).get("eval_every", every) != every:
             tr.next_eval = tr.step + every  # an extension with a new interval starts it now
-        _truncate_logs(run_dir, tr.episode, tr.step)
+        truncate_logs(run_dir, tr.episode, tr.step)
         print(f"[rmpl.train] resumed {run_dir} at step {tr.step}, episode {tr.episode}")
     else:
-        _clear_logs(run_dir)
+        clear_logs(run_dir)
     logger = get_logger("csv", logger_name=str(run_dir), experiment_name="logs")
     if cfg.logger.backend == "tensorboard":
         try:

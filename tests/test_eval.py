@@ -110,7 +110,7 @@ def test_a_run_from_before_the_change_is_loaded_or_refused_in_one_line(trained, 
     refused with one line naming it."""
     import torch
 
-    from rmpl.train import load_checkpoint
+    from rmpl.checkpoint import load_checkpoint
 
     small = ("debug=smoke", "eval.trials=1", "env.horizon=30")
 

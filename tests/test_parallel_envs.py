@@ -12,8 +12,9 @@ import torch
 from smoke import compose_cfg, tiny_run
 from torchrl.envs.utils import step_mdp
 
+from rmpl.checkpoint import load_checkpoint
 from rmpl.config import UsageError, to_container
-from rmpl.train import load_checkpoint, train
+from rmpl.train import train
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = tiny_run(161)  # odd: the last batched step of 2 envs overshoots by one

@@ -10,9 +10,10 @@ import torch
 from smoke import compose_cfg, tiny_run
 from tensordict import TensorDict
 
-from rmpl.config import UsageError
+from rmpl.checkpoint import extend_run, load_checkpoint
+from rmpl.config import UsageError, to_container
 from rmpl.memory import update_rounds
-from rmpl.train import Trainer, extend_run, load_checkpoint, train
+from rmpl.train import Trainer, train
 
 SMALL = tiny_run(160)
 
@@ -146,7 +147,7 @@ def test_extend_a_finished_run_past_its_end(tmp_path):
     assert len(steps(tmp_path / "often")) > len(steps(long))
     # ... and so may the thread counts (how fast, not what, it computes)
     cfg = _cfg("trainer.total_steps=300", "threads=2", "vision.num_threads=1")
-    assert extend_run(short, tmp_path / "threads", cfg) == s["step"]
+    assert extend_run(short, tmp_path / "threads", to_container(cfg)) == s["step"]
 
 
 def test_replay_stores_residuals_and_priorities_change(tmp_path):
@@ -195,8 +196,8 @@ def test_algo_update_selects_the_td3_implementation(tmp_path):
 def test_saving_best_keeps_the_last_checkpoints_replay(tmp_path):
     """best.pt is written without a replay; it must not delete the replay folder that
     checkpoint.pt points at (a kill before the next checkpoint would leave no resumable run)."""
+    from rmpl.checkpoint import save_checkpoint
     from rmpl.memory import make_replay
-    from rmpl.train import save_checkpoint
 
     replay = make_replay(capacity=100, prioritized=True, alpha=0.6, beta=0.4, batch_size=4)
     replay.extend(TensorDict({"x": torch.arange(10.0)}, batch_size=[10]))

@@ -47,7 +47,10 @@ def figure(table: dict[str, dict[str, dict]], out: Path, title: str) -> list[Pat
     rows = list(table)
     parts = list(dict.fromkeys(p for t in table.values() for p in t))
     width = max(7.5, 2.2 + 1.1 * len(rows) * len(parts))
-    fig, axes = plt.subplots(1, len(parts), figsize=(width, 4.2), sharey=True, squeeze=False)
+    # the rotated row labels take about 0.045 in per character below the axes: the panel keeps
+    # its ~3 in whatever their length
+    height = 3.6 + 0.045 * max(map(len, rows), default=0)
+    fig, axes = plt.subplots(1, len(parts), figsize=(width, height), sharey=True, squeeze=False)
     x = np.arange(len(rows))
     for ax, part in zip(axes[0], parts):
         cells = [table[r].get(part, {}) for r in rows]
@@ -69,8 +72,8 @@ def figure(table: dict[str, dict[str, dict]], out: Path, title: str) -> list[Pat
     import textwrap
 
     head = f"{title} (pooled over seeds; bar: failure std over seeds)"
-    fig.suptitle(textwrap.fill(head, int(12 * width)), fontsize=9, y=0.93)
-    fig.tight_layout(rect=(0, 0, 1, 0.88))
+    fig.suptitle(textwrap.fill(head, int(12 * width)), fontsize=9, y=1 - 0.3 / height)
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.55 / height))
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     files = [out.with_suffix(".png"), out.with_suffix(".svg")]

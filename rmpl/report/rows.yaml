@@ -79,9 +79,10 @@ tables:
       same result. The five non-teacher changes together (#1) learn part of A from the reward alone,
       with a wide spread between seeds. One change at a time, only n-step returns (#5) learns at
       all: on its three seeds about as much as the five together, with a wider spread, while the
-      near-goal boost, no offset, action bound 1 and the exploration schedule each stay at zero on
-      seed 0. Both stay far below the teacher recipe (table A's `obs=state` row) and the oracle
-      floor, and far from the study's 80% stop. Rows with one seed wait for seeds 1 and 2.
+      near-goal boost, no offset, action bound 1 and the exploration schedule stay at zero on every
+      seed run so far (seeds 0 and 1 of the boost and of no offset, seed 0 of the other two). Both
+      stay far below the teacher recipe (table A's `obs=state` row) and the oracle floor, and far
+      from the study's 80% stop. The rows short of three seeds wait for theirs.
     rows:
       - id: paper
         label: "#0 the paper, Appendix A.2: `recipe=paper`"

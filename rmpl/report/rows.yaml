@@ -21,8 +21,11 @@ tables:
       alone collides on most test scenes, and the oracle (the collision leaf on the true obstacles)
       solves every one. With the obstacles' true state in place of the image, the recommended recipe
       solves every test scene too, on each of its three seeds at the protocol's 100k steps, so with
-      privileged state learning closes the whole gap the baseline leaves. What perception costs is
-      what the image rows will say; they wait for their runs (the commands below). The prior rows are
+      privileged state learning closes the whole gap the baseline leaves. From the image, the
+      recommended method's first seed solves 86% of the test scenes (the paper: 84 +- 6%), below
+      its 100% with privileged state and the oracle's 100%: that gap is what perception costs here.
+      Its other four seeds, the collision-leaf floor on its perception and the `recipe=paper` and
+      VL rows wait for their runs (the commands below). The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:

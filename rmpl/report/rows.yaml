@@ -24,8 +24,10 @@ tables:
       privileged state learning closes the whole gap the baseline leaves. From the image, the
       recommended method's first seed solves 86% of the test scenes (the paper: 84 +- 6%), below
       its 100% with privileged state and the oracle's 100%: that gap is what perception costs here.
-      Its other four seeds, the collision-leaf floor on its perception and the `recipe=paper` and
-      VL rows wait for their runs (the commands below). The prior rows are
+      On the same perception with no learning, the classical collision leaf does better: 95% on the
+      same scenes, so on A the learned residual does not beat the classical floor on that seed.
+      Its other four seeds and the `recipe=paper` and VL rows wait for their runs (the commands
+      below). The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:

@@ -54,6 +54,7 @@ import torch
 from omegaconf import DictConfig
 from tensordict.nn import TensorDictModuleBase
 
+from rmpl.archive import archive_eval, archive_run
 from rmpl.checkpoint import load_checkpoint
 from rmpl.config import CONF_DIR, flatten, hydra_app, to_container
 from rmpl.errors import UsageError
@@ -108,12 +109,10 @@ def find_checkpoints(cfg: DictConfig) -> list[Path]:
     for root in (Path("sweeps") / exp, Path("outputs") / "train" / exp):
         if root.is_dir():
             found += [f.parent for f in root.rglob("finished")]
-    # a run checked out from git holds its results only (sweeps/README.md): nothing to evaluate
+    # a finished run whose checkpoint was deleted (to save space) holds results only
     kept = [d for d in found if (d / "checkpoint.pt").is_file()]
     if not kept:
-        held = (
-            f"; {len(found)} hold results only, no checkpoint.pt (as checked out)" if found else ""
-        )
+        held = f"; {len(found)} hold results only, no checkpoint.pt" if found else ""
         raise UsageError(
             f"no finished run of experiment {exp!r} with a checkpoint under sweeps/{exp} or "
             f"outputs/train/{exp}{held}; make one with: python -m rmpl.train experiment={exp} "
@@ -324,8 +323,10 @@ def _item(v) -> str:
 
 
 def _flat_settings(cfg: DictConfig) -> dict:
-    return flatten({k: to_container(cfg[k]) if isinstance(cfg[k], DictConfig) else cfg[k]
+    flat = flatten({k: to_container(cfg[k]) if isinstance(cfg[k], DictConfig) else cfg[k]
                     for k in SETTINGS if k in cfg})  # fmt: skip
+    flat.pop("eval.archive", None)  # where the result is kept, not what it measured
+    return flat
 
 
 def settings_tag(cfg: DictConfig) -> str:
@@ -547,6 +548,12 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
             tmp = dst.with_name(dst.name + ".tmp")
             tmp.write_text(text)
             tmp.replace(dst)
+    if ev.archive and ev.scenes == "test" and ev.seed is None:  # a final number: docs/data/
+        runs = sorted({Path(g["checkpoint"]).parent for g in groups if g["checkpoint"]})
+        kept = [archive_run(r) for r in runs] if runs else [archive_eval(out_dir)]
+        for r, k in zip(runs or [out_dir], kept):
+            print("[rmpl.eval] " + (f"kept the results of {r} in {k}" if k else
+                  f"{r} is not under sweeps/ or outputs/eval/: not kept in docs/data"))  # fmt: skip
     rows = [(g["label"], g["summary"]) for g in groups] + [("ALL", result)]
     print(table(rows))
     acr = result["across_seeds"]

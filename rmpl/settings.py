@@ -507,7 +507,8 @@ class EvalSettings:
     perception's) or ``leaf`` (the analytic collision leaf on the true obstacles joins its tree).
     ``collision_leaf=perceived``: the collision leaf on spheres of ``perceived_radius`` m at the
     run's perceived positions (with ``policy=zero|oracle``: the classical floor on a run's
-    perception)."""
+    perception). ``archive``: a test-scene evaluation also copies its result files into
+    docs/data/ (:mod:`rmpl.archive`)."""
 
     policy: str = "learned"
     trials: int = 50
@@ -519,6 +520,7 @@ class EvalSettings:
     privileged: str = "none"
     collision_leaf: str = "none"
     perceived_radius: float = 0.06
+    archive: bool = True
 
     def __post_init__(self):
         if self.policy not in POLICIES:
@@ -543,6 +545,7 @@ class EvalSettings:
                     f"in 0..{MAX_OBSTACLES}"
                 )
         _flag("eval.video", self.video)
+        _flag("eval.archive", self.archive)
         _flag("record", self.record)
         _choice("eval.privileged", self.privileged, PRIVILEGED)
         _choice("eval.collision_leaf", self.collision_leaf, COLLISION_LEAVES)

@@ -147,7 +147,7 @@ def test_no_run_names_the_training_command(tmp_path):
 
 
 def test_runs_checked_out_with_results_only_are_not_evaluated(tmp_path):
-    """A finished run as git holds it (results, no checkpoint.pt; sweeps/README.md) is skipped,
+    """A finished run holding results only (its checkpoint.pt deleted) is skipped,
     and when no other run is there the one error line says so."""
     run = tmp_path / "sweeps" / "rpl_seen_shapes" / "seed=0"
     run.mkdir(parents=True)
@@ -160,6 +160,36 @@ def test_runs_checked_out_with_results_only_are_not_evaluated(tmp_path):
     err = [ln for ln in (p.stdout + p.stderr).splitlines() if ln.startswith("error:")]
     assert len(err) == 1 and "1 hold results only, no checkpoint.pt" in err[0], err
     assert "Traceback" not in p.stderr
+
+
+def test_a_test_scene_evaluation_keeps_its_results_in_docs_data(trained, tmp_path, monkeypatch):
+    """eval.scenes=test copies the run's result files (never its checkpoint) to docs/data/runs/,
+    a floor's eval.json to docs/data/eval/; validation, eval.archive=false and smoke keep none."""
+    run = tmp_path / "sweeps" / "rpl_single" / "seed=0"
+    shutil.copytree(trained, run, ignore=shutil.ignore_patterns("eval_*.json"))
+    monkeypatch.chdir(tmp_path)
+    data = tmp_path / "docs" / "data"
+    small = ("eval.trials=2", "env.horizon=20")
+    run_eval(_ecfg(*small, "run='sweeps/rpl_single/seed=0'"), Path("outputs/eval/v"))
+    run_eval(_ecfg(*small, "debug=smoke", "eval.scenes=test", "run='sweeps/rpl_single/seed=0'"),
+             Path("outputs/eval/s"))  # fmt: skip
+    run_eval(_ecfg(*small, "eval.scenes=test", "eval.archive=false", "policy=zero"),
+             Path("outputs/eval/n"))  # fmt: skip
+    assert not data.exists()
+    cfg = _ecfg(*small, "eval.scenes=test", "run='sweeps/rpl_single/seed=0'")
+    assert settings_tag(cfg) == "env.horizon=20,eval.scenes=test,eval.trials=2"  # no archive
+    run_eval(cfg, Path("outputs/eval/t"))
+    kept = data / "runs" / "rpl_single" / "seed=0"
+    names = sorted(str(f.relative_to(kept)) for f in kept.rglob("*") if f.is_file())
+    copies = [n for n in names if n.startswith("eval_")]
+    assert len(copies) == 2, names  # validation; test (smoke ran the same settings: replaced)
+    for n in ("config.yaml", "finished", "episodes.jsonl", "evals.jsonl", *copies):
+        assert (kept / n).read_bytes() == (run / n).read_bytes(), n
+    assert not any(n.endswith((".pt", ".rrd")) or "replay" in n for n in names), names
+    run_eval(_ecfg(*small, "eval.scenes=test", "policy=zero"), Path("outputs/eval/z"))
+    z = data / "eval" / "z" / "eval.json"
+    assert z.read_text() == Path("outputs/eval/z/eval.json").read_text()
+    assert sorted(p.name for p in (data / "eval").iterdir()) == ["z"]
 
 
 def test_grid_cell_drops_only_the_seed():

@@ -332,7 +332,7 @@ def test_results_page_states_each_rows_compute_and_draws_as_learning_curves(swee
     _, runs = sweep
     cpu = wall = 0.0
     for i, rd in enumerate(runs):
-        dst = tmp_path / "sweeps" / "rpl_single" / f"seed={i}"
+        dst = tmp_path / "runs" / "rpl_single" / f"seed={i}"  # as docs/data/ keeps it
         shutil.copytree(rd, dst)
         label = f"learned seed={i}"
         doc = {"per_checkpoint": [{"label": label, "checkpoint": str(dst / "checkpoint.pt")}],
@@ -359,46 +359,56 @@ def test_results_page_states_each_rows_compute_and_draws_as_learning_curves(swee
 
 @pytest.mark.slow
 def test_the_files_git_tracks_of_a_run_rebuild_the_results_page(sweep, tmp_path):
-    """.gitignore keeps a run's results (sweeps/README.md): the page built from only the files it
-    does not ignore is the page built from the whole runs, and the heavy files stay out."""
+    """What a test-scene evaluation keeps in docs/data/ (rmpl/archive.py) is what git tracks, it
+    leaves the heavy files out, and the page built from it is the page built from whole runs;
+    the runs themselves (sweeps/) are ignored."""
     import shutil
     import subprocess
 
+    from rmpl.archive import archive_eval, archive_run
     from rmpl.report import results
 
     _, runs = sweep
-    full, kept = tmp_path / "full", tmp_path / "kept"
+    work, whole = tmp_path / "work", tmp_path / "whole"  # a checkout; docs/data with whole runs
     for i, rd in enumerate(runs):
-        dst = full / "sweeps" / "rpl_single" / f"seed={i}"
+        dst = work / "sweeps" / "rpl_single" / f"seed={i}"
         shutil.copytree(rd, dst)
         label = f"learned seed={i}"
         doc = {"per_checkpoint": [{"label": label, "checkpoint": str(dst / "checkpoint.pt")}],
                "per_trial": [{"scene_seed": 9_000_000 + k, "outcome": ("success", "failure")[k % 2],
                               "group": label, "collided": k % 2 == 1} for k in range(4)]}  # fmt: skip
         (dst / "eval_rpl_single,eval.scenes=test,eval.trials=100.json").write_text(json.dumps(doc))
-    floor = full / "outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json"
-    floor.parent.mkdir(parents=True)
-    floor.write_text(json.dumps({"per_trial": [{"scene_seed": 9_000_000, "outcome": "failure"}]}))
-    rel = sorted(str(f.relative_to(full)) for f in full.rglob("*") if f.is_file())
-    ignored = set(
-        subprocess.run(
+        shutil.copytree(dst, whole / "runs" / "rpl_single" / f"seed={i}")
+    floor = work / "outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero"
+    floor.mkdir(parents=True)
+    (floor / "eval.json").write_text(
+        json.dumps({"per_trial": [{"scene_seed": 9_000_000, "outcome": "failure"}]})
+    )
+    shutil.copytree(floor, whole / "eval" / "rpl_single" / floor.name)
+    data = work / "docs" / "data"
+    for d in sorted((work / "sweeps" / "rpl_single").iterdir()):
+        assert archive_run(d, data, work / "sweeps") == data / "runs" / "rpl_single" / d.name
+    assert archive_eval(floor, data, work / "outputs" / "eval") is not None
+    assert archive_run(work / "elsewhere", data, work / "sweeps") is None  # outside sweeps/
+
+    def ignored(paths):
+        out = subprocess.run(
             ["git", "check-ignore", "--no-index", "--stdin"],
-            input="\n".join(rel), cwd=ROOT, capture_output=True, text=True,
-        ).stdout.split("\n")
-    )  # fmt: skip
-    tracked = [r for r in rel if r not in ignored]
-    for r in tracked:
-        (kept / r).parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy(full / r, kept / r)
-    names = {Path(r).name for r in tracked}
-    assert {"finished", "episodes.jsonl", "evals.jsonl", "config.yaml"} <= names
-    assert str(floor.relative_to(full)) in ignored  # outputs/ is never committed: floors rerun
-    shutil.copytree(full / "outputs", kept / "outputs")  # ...as a fresh machine would
-    assert not any(n.endswith((".pt", ".rrd", ".memmap")) for n in names), names
-    assert any(r.startswith("sweeps/rpl_single/seed=0/replay") for r in rel)  # ...left out
-    page = results.render(full, img=tmp_path / "img_full")
+            input="\n".join(paths), cwd=ROOT, capture_output=True, text=True,
+        ).stdout  # fmt: skip
+        return set(out.split("\n")) - {""}
+
+    kept = sorted(str(f.relative_to(work)) for f in data.rglob("*") if f.is_file())
+    names = {Path(r).name for r in kept}
+    assert {"finished", "episodes.jsonl", "evals.jsonl", "config.yaml", "eval.json"} <= names
+    assert any("/logs/scalars/perf/time_" in r for r in kept)
+    assert not any(n.endswith((".pt", ".rrd", ".memmap")) or "replay" in n for n in names), names
+    assert not ignored(kept)  # git tracks all of docs/data ...
+    raw = sorted(str(f.relative_to(work)) for f in (work / "sweeps").rglob("*") if f.is_file())
+    assert any("/replay" in r for r in raw) and ignored(raw) == set(raw)  # ... and no run file
+    page = results.render(whole, img=tmp_path / "img_whole")
     assert "- recommended, RPL: 2 run(s)" in page and "core-hours" in page
-    assert results.render(kept, img=tmp_path / "img_kept") == page
+    assert results.render(data, img=tmp_path / "img_kept") == page
 
 
 def test_group_by_dir_labels_keep_the_overrides_that_differ(sweep, tmp_path):

@@ -66,7 +66,7 @@ def _files(table: str, row: str) -> str:
 
 @pytest.fixture
 def tree(tmp_path):
-    """sweeps/ and outputs/ as the protocol's commands leave them (where rows.yaml looks) for B's
+    """docs/data/ as the protocol's evaluations leave it (where rows.yaml looks) for B's
     recommended and recipe=paper rows, and A's zero floor."""
     runs = {}  # checkpoint -> outcomes, and the copy each checkpoint gets
     for row, seeds in B_RUNS.items():
@@ -138,7 +138,7 @@ def test_a_row_is_filled_from_its_files_with_hand_computed_statistics(tree):
 
 def test_the_cli_writes_the_page_and_the_outcome_bars(tree, capsys):
     out = tree / "docs" / "results.md"
-    assert main(["results", "--out", str(out), "--root", str(tree)]) == 0
+    assert main(["results", "--out", str(out), "--data", str(tree)]) == 0
     rows = lambda t: [x for x in t.splitlines() if x.startswith("|")]  # noqa: E731
     assert rows(out.read_text()) == rows(results.render(tree))
     png = tree / "docs" / "img" / "results_B.png"  # B has measured rows; C has none
@@ -153,7 +153,7 @@ def test_a_broken_eval_file_is_one_line_and_exit_2(tree, capsys):
     bad = tree / _files("B", "recommended").replace("seed=*", "seed=0")
     bad.write_text("{not json")
     with pytest.raises(SystemExit) as e:
-        main(["results", "--out", str(tree / "r.md"), "--root", str(tree)])
+        main(["results", "--out", str(tree / "r.md"), "--data", str(tree)])
     err = capsys.readouterr().err.strip()
     assert e.value.code == 2 and err.startswith("error:") and str(bad) in err and "\n" not in err
 
@@ -218,7 +218,7 @@ def test_a_row_measured_before_git_kept_its_files_shows_that_commits_numbers_mar
     lost = [{"table": "X", "row": r, **nums} for r in ("gone", "back")]
     prior = tmp_path / "prior.yaml"
     prior.write_text(yaml.safe_dump({"commit": "c0", "rows": [], "lost": {"commit": "abc123", "rows": lost}}))  # fmt: skip
-    back = tmp_path / "sweeps" / "back" / "eval_x.json"  # the rerun of "back": one seed, 2 of 4
+    back = tmp_path / "runs" / "back" / "eval_x.json"  # the rerun of "back": one seed, 2 of 4
     back.parent.mkdir(parents=True)
     back.write_text(json.dumps(_eval_doc("rpl_single", {None: {None: [S, S, F, F]}})))
     text = results.render(tmp_path, rows=spec, prior=prior)

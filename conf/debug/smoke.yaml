@@ -13,6 +13,7 @@ env:
   horizon: 60
 eval:
   trials: 2
+  archive: false            # a smoke number is never a result
 obs:
   deploy:
     cnn: {scenes: 40, epochs: 1}

@@ -9,3 +9,5 @@ privileged: none           # none | positions | leaf: a diagnostic handing the p
 collision_leaf: none       # none | perceived: add the analytic collision leaf on the obstacles the run
                            # perceives (a hybrid; with policy=zero the classical floor on that perception)
 perceived_radius: 0.06     # m, the perceived obstacles' radius for that leaf
+archive: true              # a test-scene evaluation (eval.scenes=test) also copies its runs' result
+                           # files, or its eval.json, into docs/data/ (tracked: the results page's data)

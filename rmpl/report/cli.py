@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from rmpl.archive import DATA
 from rmpl.report.runs import WINDOW, ReportError
 
 COMMANDS = ("results", "config")
@@ -46,7 +47,8 @@ def _results(argv: list[str]) -> int:
     p = argparse.ArgumentParser(prog="python -m rmpl.report results",
                                 description="docs/results.md from the evaluation files rows.yaml names")  # fmt: skip
     p.add_argument("--out", type=Path, default=Path("docs/results.md"))
-    p.add_argument("--root", type=Path, default=Path("."), help="where sweeps/ and outputs/ are")
+    p.add_argument("--data", type=Path, default=DATA,
+                   help="the results data, runs/ and eval/ (rmpl/archive.py; default docs/data)")  # fmt: skip
     p.add_argument("--rows", type=Path, default=results.ROWS)
     p.add_argument("--prior", type=Path, default=results.PRIOR)
     p.add_argument("--embed", type=Path, nargs="*", default=None,
@@ -54,7 +56,7 @@ def _results(argv: list[str]) -> int:
     a = p.parse_args(argv)
     docs = a.embed if a.embed is not None else [a.out.parent / "method.md"]
     text = results.write(
-        a.out, a.root, tuple(d for d in docs if d.is_file()), rows=a.rows, prior=a.prior
+        a.out, a.data, tuple(d for d in docs if d.is_file()), rows=a.rows, prior=a.prior
     )
     print(f"wrote {a.out} ({len(text.splitlines())} lines)")
     return 0

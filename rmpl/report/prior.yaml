@@ -50,7 +50,7 @@ rows:
   - {table: C, row: floor_oracle, old: generalize_unseen_state policy=oracle,
      parts: {cylinder: {success: 96, near_goal: 4, failure: 0, trials: 50}}}
 # Rows measured under the protocol, on its test scenes, at commit f9e357d, before git kept a run's
-# result files (sweeps/README.md): the run folders were lost with the machine that made them.
+# result files (docs/data/README.md): the run folders were lost with the machine that made them.
 # docs/results.md shows each under its row as "measured at commit f9e357d, files lost", with the
 # numbers that commit's docs/results.md gave: per outcome [pooled rate, scene-clustered standard
 # error, per-seed sample std (null: one seed)] in %; `collided` (% of trials) and

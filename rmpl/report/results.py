@@ -31,6 +31,7 @@ from pathlib import Path
 
 import yaml
 
+from rmpl.archive import DATA
 from rmpl.report import bars, stats
 from rmpl.report.confdoc import CONF, resolved_group
 from rmpl.report.runs import Group, ReportError, load_run
@@ -349,7 +350,7 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
     return out
 
 
-def render(root: Path = Path("."), rows: Path = ROWS, prior: Path = PRIOR, conf: Path = CONF,
+def render(root: Path = DATA, rows: Path = ROWS, prior: Path = PRIOR, conf: Path = CONF,
            img: Path | None = None) -> str:  # fmt: skip
     """The page (module docstring); ``img``: where the figures go (None: none drawn)."""
     try:
@@ -379,7 +380,7 @@ def render(root: Path = Path("."), rows: Path = ROWS, prior: Path = PRIOR, conf:
     if (old.get("lost") or {}).get("rows"):
         out += [
             f'Rows marked "measured under the protocol at commit {old["lost"]["commit"]}, files lost" were',
-            "measured under the protocol before git kept run files (sweeps/README.md); their numbers",
+            "measured under the protocol before git kept run files (docs/data/README.md); their numbers",
             "are that commit's page's, and the row's command makes the files again.",
         ]
     for t in tables:
@@ -431,7 +432,7 @@ def compact(table: dict, root: Path, lost: dict | None = None) -> list[str]:
     return out
 
 
-def embed(doc: Path, root: Path = Path("."), rows: Path = ROWS, prior: Path | None = PRIOR) -> bool:
+def embed(doc: Path, root: Path = DATA, rows: Path = ROWS, prior: Path | None = PRIOR) -> bool:
     """Rewrite, in ``doc``, each block between :data:`BEGIN` and :data:`END` of a table id with
     :func:`compact` of that table; True when ``doc`` changed."""
     text = Path(doc).read_text()
@@ -449,7 +450,7 @@ def embed(doc: Path, root: Path = Path("."), rows: Path = ROWS, prior: Path | No
     return new != text
 
 
-def write(out: Path, root: Path = Path("."), embed_in: tuple[Path, ...] = (), **kw) -> str:
+def write(out: Path, root: Path = DATA, embed_in: tuple[Path, ...] = (), **kw) -> str:
     """The page into ``out``, its figures into img/ beside it, and the compact tables into the
     marked blocks of ``embed_in`` (:func:`embed`)."""
     out = Path(out)

@@ -7,8 +7,10 @@
 # C: shapes, one eval file per part). Per row: `train` and `eval`, the commands that make it (a
 # Hydra multirun trains every seed of a cell into sweeps/EXPERIMENT/OVERRIDES,seed=N; rmpl.eval
 # writes eval.json into outputs/eval/NAME/OVERRIDES and a copy eval_NAME,SETTINGS.json beside each
-# checkpoint it evaluated), and `files`, the globs of those files (per part where the parts are
-# files). A copy beside a checkpoint counts that checkpoint's trials only. `paper`: the paper's
+# checkpoint it evaluated; on the test scenes it keeps both in docs/data/, rmpl/archive.py), and
+# `files`, the globs of those files under docs/data/ (runs/EXPERIMENT/OVERRIDES/eval_*.json for a
+# run's copy, eval/NAME/OVERRIDES/eval.json for a floor; per part where the parts are files). A
+# copy beside a checkpoint counts that checkpoint's trials only. `paper`: the paper's
 # numbers (%); `not_run`: why a row without files was not run (docs/protocol.md). Prior
 # measurements (before the protocol): prior.yaml.
 tables:
@@ -37,39 +39,39 @@ tables:
         label: "`recipe=paper`, RPL"
         train: python -m rmpl.train experiment=rpl_single,vl_single recipe=paper seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
-        files: sweeps/rpl_single/recipe=paper,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/recipe=paper,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: recipe_paper_vl
         label: "`recipe=paper`, VL"
         train: python -m rmpl.train experiment=rpl_single,vl_single recipe=paper seed=0..2
         eval: python -m rmpl.eval experiment=vl_single eval.scenes=test eval.trials=100
-        files: sweeps/vl_single/recipe=paper,seed=*/eval_vl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/vl_single/recipe=paper,seed=*/eval_vl_single,eval.scenes=test,eval.trials=100.json
       - id: recommended_rpl
         label: "recommended, RPL"
         train: python -m rmpl.train experiment=rpl_single,vl_single seed=0..4
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
-        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: recommended_vl
         label: "recommended, VL"
         train: python -m rmpl.train experiment=rpl_single,vl_single seed=0..4
         eval: python -m rmpl.eval experiment=vl_single eval.scenes=test eval.trials=100
-        files: sweeps/vl_single/seed=*/eval_vl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/vl_single/seed=*/eval_vl_single,eval.scenes=test,eval.trials=100.json
       - id: state_rpl
         label: "`obs=state`, RPL"
         train: python -m rmpl.train experiment=rpl_single obs=state seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100
-        files: sweeps/rpl_single/obs=state,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/obs=state,seed=*/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual (RMPflow alone)"
         eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test eval.trials=100
-        files: outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json
+        files: eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json
       - id: floor_leaf
         label: "floor: collision leaf on the recommended perception"
         eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_single/seed=0
-        files: sweeps/rpl_single/seed=*/eval_rpl_single,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
+        files: runs/rpl_single/seed=*/eval_rpl_single,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
       - id: floor_oracle
         label: "floor: oracle (leaf on the true obstacles)"
         eval: python -m rmpl.eval experiment=rpl_single policy=oracle eval.scenes=test eval.trials=100
-        files: outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
+        files: eval/rpl_single/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
 
 
   - id: R
@@ -93,41 +95,41 @@ tables:
         label: "#0 the paper, Appendix A.2: `recipe=paper`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: reward
         label: "#1 #2-#6 together: `recipe=reward`"
         train: python -m rmpl.train experiment=rpl_single recipe=reward obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/obs=state,recipe=reward,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/obs=state,recipe=reward,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: boost
         label: "#2 near-goal boost: `rmp.baseline_near_boost=10`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper rmp.baseline_near_boost=10 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/obs=state,recipe=paper,rmp.baseline_near_boost=10,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/obs=state,recipe=paper,rmp.baseline_near_boost=10,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: offset
         label: "#3 no +0.75 reward offset: `env.dist_offset=0`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper env.dist_offset=0 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/env.dist_offset=0,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/env.dist_offset=0,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: bound
         label: "#4 action bound 1: `rmp.action_scale=1`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper rmp.action_scale=1 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/obs=state,recipe=paper,rmp.action_scale=1,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/obs=state,recipe=paper,rmp.action_scale=1,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: nstep
         label: "#5 n = 3: `algo.n_step=3`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: explore
         label: "#6 exploration 0.3 -> 0.1 over 50k: `algo.sigma_*`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper algo.sigma_init=0.3 algo.sigma_end=0.1 algo.sigma_anneal_steps=50000 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_single/algo.sigma_anneal_steps=50000,algo.sigma_end=0.1,algo.sigma_init=0.3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/algo.sigma_anneal_steps=50000,algo.sigma_end=0.1,algo.sigma_init=0.3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual (RMPflow alone)"
         eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test eval.trials=100
-        files: outputs/eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json
+        files: eval/rpl_single/eval.scenes=test,eval.trials=100,policy=zero/eval.json
 
   - id: B
     title: "B: trained on 3 obstacles, evaluated on 1, 2 and 3 (paper Sec. V-B)"
@@ -148,34 +150,34 @@ tables:
         label: "`recipe=paper`"
         train: python -m rmpl.train experiment=rpl_multi recipe=paper seed=0..2
         eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
-        files: sweeps/rpl_multi/recipe=paper,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_multi/recipe=paper,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: recommended
         label: recommended
         train: python -m rmpl.train experiment=rpl_multi seed=0..4
         eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
-        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_multi/seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: state
         label: "`obs=state`"
         train: python -m rmpl.train experiment=rpl_multi obs=state seed=0..2
         eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
-        files: sweeps/rpl_multi/obs=state,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_multi/obs=state,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: reward_paper_state
         label: "reward alone: `recipe=paper obs=state`, 1M (docs/method.md)"
         train: python -m rmpl.train experiment=rpl_multi recipe=paper obs=state trainer.total_steps=1000000 seed=0..2
         eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100 run=DIR
-        files: sweeps/rpl_multi/obs=state,recipe=paper,seed=*,trainer.total_steps=1000000/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_multi/obs=state,recipe=paper,seed=*,trainer.total_steps=1000000/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual"
         eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.scenes=test eval.trials=100
-        files: outputs/eval/generalize_counts/eval.scenes=test,eval.trials=100,policy=zero/eval.json
+        files: eval/generalize_counts/eval.scenes=test,eval.trials=100,policy=zero/eval.json
       - id: floor_leaf
         label: "floor: collision leaf on the recommended perception"
         eval: python -m rmpl.eval experiment=generalize_counts policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_multi/seed=0
-        files: sweeps/rpl_multi/seed=*/eval_generalize_counts,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
+        files: runs/rpl_multi/seed=*/eval_generalize_counts,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
       - id: floor_oracle
         label: "floor: oracle"
         eval: python -m rmpl.eval experiment=generalize_counts policy=oracle eval.scenes=test eval.trials=100
-        files: outputs/eval/generalize_counts/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
+        files: eval/generalize_counts/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
 
   - id: C
     title: "C: trained on cuboids and spheres, evaluated on them and on the unseen cylinder (paper Sec. V-C)"
@@ -197,37 +199,37 @@ tables:
         train: python -m rmpl.train experiment=rpl_seen_shapes recipe=paper seed=0..2
         eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test eval.trials=100]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
-          cylinder: sweeps/rpl_seen_shapes/recipe=paper,seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
+          seen shapes: runs/rpl_seen_shapes/recipe=paper,seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
+          cylinder: runs/rpl_seen_shapes/recipe=paper,seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
       - id: recommended
         label: recommended
         train: python -m rmpl.train experiment=rpl_seen_shapes seed=0..4
         eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test eval.trials=100]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
-          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
+          seen shapes: runs/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
+          cylinder: runs/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
       - id: state
         label: "`obs=state`"
         train: python -m rmpl.train experiment=rpl_seen_shapes obs=state seed=0..2
         eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test eval.trials=100]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
-          cylinder: sweeps/rpl_seen_shapes/obs=state,seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
+          seen shapes: runs/rpl_seen_shapes/obs=state,seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json
+          cylinder: runs/rpl_seen_shapes/obs=state,seed=*/eval_generalize_unseen,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual"
         eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.scenes=test eval.trials=100]
         files:
-          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,eval.trials=100,policy=zero/eval.json
-          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,eval.trials=100,policy=zero/eval.json
+          seen shapes: eval/rpl_seen_shapes/eval.scenes=test,eval.trials=100,policy=zero/eval.json
+          cylinder: eval/generalize_unseen/eval.scenes=test,eval.trials=100,policy=zero/eval.json
       - id: floor_leaf
         label: "floor: collision leaf on the recommended perception"
         eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_seen_shapes/seed=0, python -m rmpl.eval experiment=generalize_unseen policy=zero eval.collision_leaf=perceived eval.scenes=test eval.trials=100 run=sweeps/rpl_seen_shapes/seed=0]
         files:
-          seen shapes: sweeps/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
-          cylinder: sweeps/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
+          seen shapes: runs/rpl_seen_shapes/seed=*/eval_rpl_seen_shapes,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
+          cylinder: runs/rpl_seen_shapes/seed=*/eval_generalize_unseen,eval.collision_leaf=perceived,eval.scenes=test,eval.trials=100,policy=zero.json
       - id: floor_oracle
         label: "floor: oracle"
         eval: [python -m rmpl.eval experiment=rpl_seen_shapes policy=oracle eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen policy=oracle eval.scenes=test eval.trials=100]
         files:
-          seen shapes: outputs/eval/rpl_seen_shapes/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
-          cylinder: outputs/eval/generalize_unseen/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
+          seen shapes: eval/rpl_seen_shapes/eval.scenes=test,eval.trials=100,policy=oracle/eval.json
+          cylinder: eval/generalize_unseen/eval.scenes=test,eval.trials=100,policy=oracle/eval.json

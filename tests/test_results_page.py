@@ -208,7 +208,7 @@ def test_a_compact_table_is_written_into_the_marked_block_of_another_page(tree):
 
 
 def test_a_row_measured_before_git_kept_its_files_shows_that_commits_numbers_marked(tmp_path):
-    rows = [{"id": r, "label": r, "eval": "python -m rmpl.eval", "files": f"sweeps/{r}/eval_x.json"}
+    rows = [{"id": r, "label": r, "eval": "python -m rmpl.eval", "files": f"runs/{r}/eval_x.json"}
             for r in ("gone", "back")]  # fmt: skip
     spec = tmp_path / "rows.yaml"
     spec.write_text(yaml.safe_dump({"tables": [{"id": "X", "title": "X", "rows": rows}]}))

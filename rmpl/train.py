@@ -8,7 +8,7 @@ envs (N = 1: the trainer's own env as a batch of one; :mod:`rmpl.parallel`)::
     td = envs.step(td)                       RMPflow -> qdd -> computed torque -> MuJoCo, N envs
     replay.extend(n_step[i](select(td[i])))  one n-step accumulator per env, one replay
     updater.train_step(replay)               update_rounds(step, N, every) * algo.utd updates
-    episode ends: records, logs, evaluation, checkpoint (_Books); then those envs reset
+    episode ends: records, logs, evaluation, checkpoint (rmpl.books); then those envs reset
 
 The update-to-data ratio is the same for every N (``algo.utd`` updates every
 ``algo.update_every`` env steps, counted over all envs). An explicit loop rather than a TorchRL
@@ -29,10 +29,8 @@ Run directory (``outputs/train/<name>/<overrides>`` or ``sweeps/<name>/<override
 from __future__ import annotations
 
 import json
-import os
 import random
 import time
-from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -41,12 +39,12 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDictBase
 from torchrl.envs.utils import ExplorationType, set_exploration_type, step_mdp
 
+from rmpl.books import Books
 from rmpl.checkpoint import (
     clear_logs,
     extend_run,
     load_checkpoint,
     rng_state,
-    save_checkpoint,
     set_rng_state,
     truncate_logs,
 )
@@ -481,132 +479,6 @@ class Trainer:
         return {"step": self.step, "episode": self.episode, **summarize(trials)}
 
 
-def replay_stats(replay) -> dict[str, float]:
-    """Size, and for PER beta and the mean / max stored priority p_i = (|delta_i| + eps)^alpha."""
-    from rmpl.memory import get_beta
-
-    out = {"size": float(len(replay))}
-    beta = get_beta(replay)
-    if beta is not None:
-        out["beta"] = beta
-    sampler = getattr(replay, "_sampler", None)
-    tree = getattr(sampler, "_sum_tree", None)
-    n = len(replay)
-    if tree is not None and n:
-        total = float(tree.query(0, n))
-        out["priority_mean"] = total / n
-        mp = getattr(sampler, "_max_priority", None)
-        if mp is not None and mp[0] is not None:
-            out["priority_max"] = float(mp[0])
-    return out
-
-
-def _log_episode(logger, rec: dict, step: int) -> None:
-    for k in (
-        "return",
-        "r_collide",
-        "r_goal",
-        "r_dist",
-        "r_ctrl",
-        "length",
-        "final_dist",
-        "action_abs",
-        "action_saturated",
-    ):
-        logger.log_scalar(f"episode/{k}", float(rec[k]), step=step)
-    for k in ("success", "near_goal", "failure"):
-        logger.log_scalar(f"episode/{k}", float(rec["outcome"] == k), step=step)
-
-
-class _Books:
-    """What follows episode ends in :func:`run_rl`: records, logs, evaluations, checkpoints.
-
-    ``episode(result)`` writes one episode's record; ``after_episodes(first)`` then logs, and
-    evaluates / checkpoints when due; ``first`` is the episode count before the episodes just
-    recorded (a batched step of several envs may end several at once).
-    """
-
-    def __init__(self, tr: Trainer, logger, bar):
-        self.tr, self.logger, self.bar = tr, logger, bar
-        self.recent: deque[float] = deque(maxlen=20)
-        self.t0, self.s0, self.updates, self.losses = time.time(), tr.step, 0, None
-        self.ep_file = (tr.run_dir / "episodes.jsonl").open("a")
-        self.ev_file = (tr.run_dir / "evals.jsonl").open("a")
-        self.saved_at = -1
-
-    def episode(self, result: dict) -> None:
-        tr = self.tr
-        tr.episode += 1
-        self.recent.append(float(result["outcome"] == "success"))
-        self.ep_file.write(json.dumps(result) + "\n")
-        self.ep_file.flush()
-        _log_episode(self.logger, result, tr.step)
-
-    def after_episodes(self, first: int) -> None:
-        tr, logger, run_dir = self.tr, self.logger, self.tr.run_dir
-        T, total = tr.cfg.trainer, tr.cfg.trainer.total_steps
-        if tr.step > self.s0:
-            el = time.time() - self.t0
-            logger.log_scalar("perf/env_steps_per_s", (tr.step - self.s0) / el, step=tr.step)
-            logger.log_scalar("perf/updates_per_s", self.updates / el, step=tr.step)
-            for phase, sec in tr.clock.wall.items():
-                logger.log_scalar(f"perf/time_{phase}_s", sec, step=tr.step)
-        if self.updates:
-            for k, v in self.losses.items():
-                logger.log_scalar(f"loss/{k}", float(v), step=tr.step)
-        logger.log_scalar("explore/sigma", float(tr.explore.sigma), step=tr.step)
-        for k, v in replay_stats(tr.replay).items():
-            logger.log_scalar(f"replay/{k}", v, step=tr.step)
-        self.bar.set_postfix(
-            ep=tr.episode,
-            succ=f"{np.mean(self.recent):.0%}",
-            best=f"{max(tr.best_success, 0):.0%}",
-        )
-        if tr.step >= tr.next_eval or tr.step >= total:
-            tr.clock.lap("books")
-            ev = tr.evaluate()
-            tr.next_eval += T.eval_every
-            self.ev_file.write(json.dumps(ev) + "\n")
-            self.ev_file.flush()
-            for k in (
-                "success_rate",
-                "near_goal_rate",
-                "failure_rate",
-                "collision_rate",
-                "mean_final_dist",
-            ):
-                logger.log_scalar(f"eval/{k}", float(ev[k]), step=tr.step)
-            self.bar.write(
-                f"[eval @ {tr.step}] success {ev['success_rate']:.0%} near {ev['near_goal_rate']:.0%} "
-                f"collide {ev['collision_rate']:.0%}"
-            )
-            if ev["success_rate"] > tr.best_success:
-                tr.best_success = ev["success_rate"]
-                save_checkpoint(run_dir, tr.state(), None, name="best.pt")
-            tr.clock.lap("eval")
-        # every trainer.checkpoint_every episodes (the count may pass a multiple with N > 1 envs)
-        ce = T.checkpoint_every
-        if tr.episode // ce > first // ce or tr.step >= total:
-            tr.clock.lap("books")
-            save_checkpoint(run_dir, tr.state(), tr.replay)
-            self.saved_at = tr.step
-            tr.clock.lap("checkpoint")
-            stop = os.environ.get("RMPL_KILL_AFTER_CHECKPOINT_EPISODE")  # tests: simulate a kill
-            if stop is not None and tr.episode >= int(stop) and tr.step < total:
-                raise SystemExit(
-                    f"[rmpl.train] killed after the checkpoint at episode {tr.episode}"
-                )
-
-    def close(self) -> None:
-        if self.saved_at != self.tr.step:  # the budget ran out before the loop (demonstrations)
-            self.tr.clock.lap("books")
-            save_checkpoint(self.tr.run_dir, self.tr.state(), self.tr.replay)
-            self.tr.clock.lap("checkpoint")
-        self.bar.close()
-        self.ep_file.close()
-        self.ev_file.close()
-
-
 def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     """Train (or resume, or skip when finished) the run in ``run_dir``."""
     from torchrl.record.loggers import get_logger
@@ -661,7 +533,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             f"[eval after BC pre-training] success {ev['success_rate']:.0%} collide {ev['collision_rate']:.0%}"
         )
         tr.clock.lap("demos")
-    books = _Books(tr, logger, bar)
+    books = Books(tr, logger, bar, total_steps=int(total), eval_every=int(T.eval_every),
+                  checkpoint_every=int(T.checkpoint_every))  # fmt: skip
     if tr.step < total:
         run_rl(tr, books)
     books.close()
@@ -679,7 +552,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
 
 
 # --------------------------------------------------------------------------- the RL loop
-def run_rl(tr: Trainer, books: _Books) -> None:
+def run_rl(tr: Trainer, books: Books) -> None:
     """The RL phase of :func:`train` up to ``trainer.total_steps``: TD3 on ``collector.num_envs``
     envs (module docstring). One env: the trainer's own (:class:`rmpl.parallel.LocalEnv`); N > 1:
     N fresh worker envs seeded by :func:`rmpl.parallel.env_seeds`, closed again at the end."""
@@ -704,7 +577,7 @@ def run_rl(tr: Trainer, books: _Books) -> None:
         envs.close()
 
 
-def _rl_loop(tr: Trainer, books: _Books, envs) -> None:
+def _rl_loop(tr: Trainer, books: Books, envs) -> None:
     """Act, step, store, update, and the bookkeeping of every episode end, for a batch ``envs``
     of N >= 1 (:class:`rmpl.parallel.LocalEnv` or :class:`rmpl.parallel.WorkerEnvs`)."""
     from rmpl.parallel import reset_ou_state

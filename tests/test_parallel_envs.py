@@ -124,7 +124,8 @@ def test_online_labels_and_q_ramp_in_the_batched_loop(tmp_path):
     from torchrl.record.loggers import get_logger
     from tqdm import tqdm
 
-    from rmpl.train import Trainer, _Books, run_rl
+    from rmpl.books import Books
+    from rmpl.train import Trainer, run_rl
 
     cfg = _cfg(
         "trainer.label_online=true",
@@ -140,7 +141,9 @@ def test_online_labels_and_q_ramp_in_the_batched_loop(tmp_path):
     )
     tr = Trainer(cfg, tmp_path)
     logger = get_logger("csv", logger_name=str(tmp_path), experiment_name="logs")
-    books = _Books(tr, logger, tqdm(disable=True))
+    T = cfg.trainer
+    books = Books(tr, logger, tqdm(disable=True), total_steps=T.total_steps,
+                  eval_every=T.eval_every, checkpoint_every=T.checkpoint_every)  # fmt: skip
     run_rl(tr, books)
     books.close()
     assert tr.step == 40 and tr.updater.q_weight == pytest.approx(40 / 1000)

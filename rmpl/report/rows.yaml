@@ -87,7 +87,8 @@ tables:
       with a wide spread between seeds. One change at a time, only n-step returns (#5) learns at
       all: on its three seeds about as much as the five together, with a wider spread, while the
       near-goal boost, no offset, action bound 1 and the exploration schedule stay at zero on every
-      seed run so far (seeds 0 and 1 of the boost, no offset and the action bound, seed 0 of the exploration schedule). Both
+      seed run so far (seeds 0-2 of the boost, seeds 0 and 1 of no offset, the action bound and the
+      exploration schedule). Both
       stay far below the teacher recipe (table A's `obs=state` row) and the oracle floor, and far
       from the study's 80% stop. The rows short of three seeds wait for theirs.
     rows:

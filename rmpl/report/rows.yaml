@@ -24,12 +24,12 @@ tables:
       solves every one. With the obstacles' true state in place of the image, the recommended recipe
       solves every test scene too, on each of its three seeds at the protocol's 100k steps, so with
       privileged state learning closes the whole gap the baseline leaves. From the image, the
-      recommended method's first seed solves 86% of the test scenes (the paper: 84 +- 6%), below
-      its 100% with privileged state and the oracle's 100%: that gap is what perception costs here.
-      On the same perception with no learning, the classical collision leaf does better: 95% on the
-      same scenes, so on A the learned residual does not beat the classical floor on that seed.
-      Its other four seeds and the `recipe=paper` and VL rows wait for their runs (the commands
-      below). The prior rows are
+      recommended method's first two seeds solve 86% and 90% of the test scenes (the paper: 84 +-
+      6%), below its 100% with privileged state and the oracle's 100%: that gap is what perception
+      costs here. On the same perception with no learning (the set CNN both seeds deploy), the
+      classical collision leaf does better: 95% on the same scenes, so on A the learned residual
+      does not beat the classical floor. Its other three seeds and the `recipe=paper` and VL rows
+      wait for their runs (the commands below). The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:

@@ -28,8 +28,12 @@ tables:
       6%), below its 100% with privileged state and the oracle's 100%: that gap is what perception
       costs here. On the same perception with no learning (the set CNN both seeds deploy), the
       classical collision leaf does better: 95% on the same scenes, so on A the learned residual
-      does not beat the classical floor. Its other three seeds and the `recipe=paper` and VL rows
-      wait for their runs (the commands below). The prior rows are
+      does not beat the classical floor. Without the RMPflow baseline (VL, the same recipe and
+      perception) the first seed solves 21% and stops near the goal on another 19%, 40% in the
+      paper's success + near goal (the paper's VL: 39 +- 27%): most of its failures time out short
+      of the goal rather than collide, so building the residual on RMPflow (RPL) is worth most of
+      A's success here. The other seeds of both rows and the `recipe=paper` rows wait for their runs (the
+      commands below). The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:

@@ -10,7 +10,7 @@ learner writes ``|delta_i|`` under ``"td_error"`` (see :mod:`rmpl.loss`) and cal
 ``buffer.update_tensordict_priority(batch)``. New transitions enter with the largest priority
 seen so far (1 before any update), so each is likely to be replayed at least once. Training
 keeps ``beta`` at ``algo.beta`` (0.4) unless ``algo.beta_end`` is set; then it is annealed
-linearly with :func:`anneal_beta` (``rmpl.train.per_beta_schedule``), as the PER paper does
+linearly with :func:`anneal_beta` (``rmpl.train_settings.AlgoSettings.beta_schedule``), as the PER paper does
 towards 1.
 
 The buffer stores whatever tensordict is extended (the training loop leaves pixels out).

@@ -12,6 +12,8 @@ Every builder below the entry points takes these objects (or plain arguments), n
     VisionSettings       the beta-VAE and its collection            (vision.*)
     EvalSettings         an evaluation                              (eval.*, policy, record)
     CollectorSettings    envs per run                               (collector.*)
+    AlgoSettings         TD3 + PER (rmpl.train_settings)            (algo.*)
+    TrainerSettings      the training run (rmpl.train_settings)     (trainer.*)
 
 Each ``from_cfg(cfg)`` (or ``from_dict(d)``, for a run's stored config) checks its values; a bad
 one raises :class:`rmpl.errors.UsageError` with one line naming the setting (the entry points

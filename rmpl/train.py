@@ -48,20 +48,21 @@ from rmpl.checkpoint import (
     set_rng_state,
     truncate_logs,
 )
-from rmpl.config import hydra_app, to_container
+from rmpl.config import hydra_app
 from rmpl.errors import UsageError
 from rmpl.memory import NStep, update_rounds
 from rmpl.settings import (
+    CollectorSettings,
     EvalSettings,
     ObsSettings,
     Reading,
     RmpSettings,
     RunSettings,
     VisionSettings,
-    check_collector_config,
     task_config,
 )
 from rmpl.timing import PhaseClock, format_timing, host
+from rmpl.train_settings import AlgoSettings, TrainerSettings
 
 REPLAY_KEYS = [
     "observation",
@@ -75,45 +76,22 @@ REPLAY_KEYS = [
 
 
 # --------------------------------------------------------------------------- config checks
-def check_train_config(cfg: DictConfig) -> None:
-    a, t = cfg.algo, cfg.trainer
-    for name, v in (
-        ("algo.batch_size", a.batch_size),
-        ("algo.replay_size", a.replay_size),
-        ("trainer.total_steps", t.total_steps),
-        ("algo.n_step", a.n_step),
-        ("algo.utd", a.utd),
-        ("algo.update_every", a.get("update_every", 1)),
-    ):
-        if not isinstance(v, int) or isinstance(v, bool) or v <= 0:
-            raise UsageError(f"{name}={v!r} must be a positive integer")
-    for name in ("dagger_steps", "bc_batch_size", "critic_warmup_updates", "dagger_rounds"):
-        v = t.get(name)
-        if v is not None and (not isinstance(v, int) or isinstance(v, bool) or v < 0):
-            raise UsageError(f"trainer.{name}={v!r} must be a non-negative integer (or null)")
-    if not (isinstance(a.lr, float | int) and a.lr > 0):
-        raise UsageError(f"algo.lr={a.lr!r} must be a positive number")
-    if a.noise not in ("gaussian", "ou"):
-        raise UsageError(f"algo.noise={a.noise!r}; allowed: gaussian, ou")
-    if a.get("matmul_precision", "ieee") not in ("ieee", "bf16"):
-        raise UsageError(f"algo.matmul_precision={a.matmul_precision!r}; allowed: ieee, bf16")
-    path = a.get("update_path", "fast")  # the TD3 update: rmpl.td3_fast or TorchRL's TD3Loss
-    if path not in ("fast", "torchrl"):
-        raise UsageError(f"algo.update_path={path!r}; allowed: fast, torchrl")
-    if path == "torchrl" and cfg.obs.get("critic", "same") == "privileged":
+def check_train_config(cfg: DictConfig) -> dict:
+    """Every setting of a training run, checked, and the one combination no single group can
+    check; the settings (:func:`run_settings`)."""
+    st = run_settings(cfg)
+    if st["algo"].update_path == "torchrl" and st["obs"].critic == "privileged":
         raise UsageError(
             "algo.update_path=torchrl cannot train obs.critic=privileged (TorchRL's TD3Loss gives "
             "the critic only the actor's observation); use algo.update_path=fast"
         )
-    run_settings(cfg)
-    check_collector_config(cfg)
-    per_beta_schedule(a)
+    return st
 
 
 def run_settings(cfg: DictConfig) -> dict:
-    """The typed settings of a training run (:mod:`rmpl.settings`), each checked: ``run``,
-    ``obs``, ``rmp``, ``eval`` (its periodic evaluations: the validation scenes) and, for
-    images, ``vision``."""
+    """The typed settings of a training run (:mod:`rmpl.settings`, :mod:`rmpl.train_settings`),
+    each checked: ``run``, ``algo``, ``trainer``, ``collector``, ``obs``, ``rmp``, ``eval`` (its
+    periodic evaluations: the validation scenes) and, for images, ``vision``."""
     run = RunSettings.from_cfg(cfg)
     if run.device.startswith("cuda") and not torch.cuda.is_available():
         raise UsageError(
@@ -127,46 +105,11 @@ def run_settings(cfg: DictConfig) -> dict:
             "periodic evaluations of training use the validation scenes (docs/protocol.md)"
         )
     vision = VisionSettings.from_cfg(cfg) if obs.kind == "vision" else None
-    return {"run": run, "obs": obs, "rmp": RmpSettings.from_cfg(cfg), "eval": ev, "vision": vision}
-
-
-def per_beta_schedule(a: DictConfig) -> tuple[float, float, int] | None:
-    """``(beta0, beta1, steps)`` of PER's importance-sampling exponent, checked, or ``None``
-    when it stays at ``algo.beta`` (the default, ``algo.beta_end=null``). Set, ``beta`` goes
-    linearly from ``algo.beta`` to ``algo.beta_end`` over ``algo.beta_anneal_steps`` env steps
-    counted from the first RL step (Schaul et al. 2016 anneal it to 1; :func:`rmpl.memory.anneal_beta`).
-    Like the exploration schedule it does not depend on ``trainer.total_steps``, so extending a
-    run is the same training as one longer run."""
-    b0, b1 = a.beta, a.get("beta_end")
-    if not isinstance(b0, float | int) or isinstance(b0, bool) or not 0 <= b0 <= 1:
-        raise UsageError(f"algo.beta={b0!r} must be a number in [0, 1]")
-    if b1 is None:
-        return None
-    if not isinstance(b1, float | int) or isinstance(b1, bool) or not 0 <= b1 <= 1:
-        raise UsageError(f"algo.beta_end={b1!r} must be a number in [0, 1] (or null: fixed beta)")
-    if not a.prioritized:
-        raise UsageError(f"algo.beta_end={b1} needs algo.prioritized=true")
-    n = a.get("beta_anneal_steps")
-    if not isinstance(n, int) or isinstance(n, bool) or n <= 0:
-        raise UsageError(f"algo.beta_anneal_steps={n!r} must be a positive integer")
-    return float(b0), float(b1), n
-
-
-def demo_budget(T) -> dict:
-    """What :meth:`Trainer.run_demos` does with the ``trainer`` config ``T``, ``debug=smoke``'s
-    caps (``demo_cap``, ``bc_cap``) applied: ``demo_steps`` teacher steps, then
-    ``dagger_rounds`` rounds of ``dagger_steps`` (default ``demo_steps // 2``), ``bc_updates``
-    BC updates after each, and ``critic_warmup_updates`` critic-only updates (counts per
-    phase; a rollout may overshoot its step count to finish its last episode)."""
-    cap = lambda v, c: v if c is None else min(v, c)  # noqa: E731
-    n = cap(int(T.demo_steps), T.get("demo_cap"))
     return {
-        "demo_steps": n,
-        "dagger_rounds": int(T.get("dagger_rounds", 0) or 0),
-        "dagger_steps": cap(int(T.get("dagger_steps") or max(n // 2, 1)), T.get("demo_cap")),
-        "bc_updates": cap(int(T.bc_pretrain_updates), T.get("bc_cap")),
-        "critic_warmup_updates": cap(int(T.get("critic_warmup_updates", 0) or 0), T.get("bc_cap")),
-    }
+        "run": run, "algo": AlgoSettings.from_cfg(cfg), "trainer": TrainerSettings.from_cfg(cfg),
+        "collector": CollectorSettings.from_cfg(cfg), "obs": obs, "rmp": RmpSettings.from_cfg(cfg),
+        "eval": ev, "vision": vision,
+    }  # fmt: skip
 
 
 # --------------------------------------------------------------------------- the run
@@ -179,7 +122,7 @@ class ReplayWriter:
     """
 
     def __init__(self, tr: Trainer, n: int):
-        a = tr.cfg.algo
+        a = tr.algo
         self.tr = tr
         self.nsteps = [NStep(a.n_step, a.gamma) for _ in range(n)]
         self.pending: list[TensorDictBase] = []
@@ -195,12 +138,13 @@ class ReplayWriter:
 
     def flush(self, force: bool) -> None:
         if self.pending and (force or len(self.pending) >= 16):
-            self.tr.replay.extend(torch.stack(self.pending).to(self.tr.cfg.device))
+            self.tr.replay.extend(torch.stack(self.pending).to(self.tr.device))
             self.pending = []
 
 
 class Trainer:
-    """Everything a run holds; built from explicit pieces by :func:`build_trainer`."""
+    """Everything a run holds, built from the run's typed settings (:func:`run_settings`,
+    decoded here once from ``cfg``; nothing below reads ``cfg``)."""
 
     def __init__(self, cfg: DictConfig, run_dir: Path):
         from rmpl.agent import make_actor, make_critic, make_exploration
@@ -209,9 +153,12 @@ class Trainer:
         from rmpl.stack import make_stack
         from rmpl.td3_fast import FastTD3Updater
 
-        self.cfg, self.run_dir = cfg, run_dir
+        self.run_dir = run_dir
+        self.config = OmegaConf.to_container(cfg, resolve=True)  # kept in every checkpoint
         st = run_settings(cfg)  # decoded once; what the builders below take
-        self.obs, self.rmp, seed = st["obs"], st["rmp"], st["run"].seed
+        self.obs, self.rmp, self.run = st["obs"], st["rmp"], st["run"]
+        self.algo, self.T, self.collector = st["algo"], st["trainer"], st["collector"]
+        self.device, seed = self.run.device, self.run.seed
         self.eval_seed = st["eval"].first_scene  # the periodic evaluations' scenes
         torch.manual_seed(seed)
         np.random.seed(seed)
@@ -224,7 +171,7 @@ class Trainer:
 
             self.vae, self.vae_info = ensure_vae(
                 self.task, st["vision"], self.rmp, checkpoint=self.obs.vae_checkpoint,
-                progress=bool(cfg.trainer.progress),
+                progress=self.T.progress,
             )  # fmt: skip
         self.readout = None
         if self.obs.readout:
@@ -242,14 +189,14 @@ class Trainer:
             rmp=self.rmp, obs=self.obs, reading=self.obs.training(), vae=self.vae,
             readout=self.readout,
         )  # fmt: skip
-        self.env = make_stack(self.task, seed=seed, device=cfg.device, **self.stack_kw)
+        self.env = make_stack(self.task, seed=seed, device=self.device, **self.stack_kw)
         # the periodic evaluations read the readout of every image (obs.deploy is rmpl.eval's)
         eval_kw = dict(self.stack_kw, reading=Reading())
-        self.eval_env = make_stack(self.task, seed=self.eval_seed, device=cfg.device, **eval_kw)
+        self.eval_env = make_stack(self.task, seed=self.eval_seed, device=self.device, **eval_kw)
         obs_spec = self.env.observation_spec["observation"]
         act_spec = self.env.action_spec
-        a = cfg.algo
-        self.actor = make_actor(obs_spec, act_spec, hidden=tuple(a.actor_hidden)).to(cfg.device)
+        a = self.algo
+        self.actor = make_actor(obs_spec, act_spec, hidden=a.actor_hidden).to(self.device)
         # an asymmetric critic (obs.critic=privileged, vision) reads the privileged state
         self.critic_key = (
             "critic_observation"
@@ -257,9 +204,8 @@ class Trainer:
             else "observation"
         )
         critic = make_critic(
-            self.env.observation_spec, act_spec, hidden=tuple(a.critic_hidden),
-            obs_key=self.critic_key,
-        ).to(cfg.device)  # fmt: skip
+            self.env.observation_spec, act_spec, hidden=a.critic_hidden, obs_key=self.critic_key,
+        ).to(self.device)  # fmt: skip
         self.explore = make_exploration(
             self.actor, act_spec, sigma_init=a.sigma_init, sigma_end=a.sigma_end,
             annealing_num_steps=a.sigma_anneal_steps, noise=a.noise,
@@ -273,19 +219,18 @@ class Trainer:
             noise_clip=a.noise_clip,
         )
         # algo.update_path: the same TD3 update, hand-written (fast) or on TorchRL's TD3Loss
-        updater = FastTD3Updater if a.get("update_path", "fast") == "fast" else TD3Updater
+        updater = FastTD3Updater if a.update_path == "fast" else TD3Updater
         self.updater = updater(
             loss, lr_actor=a.lr, lr_critic=a.lr_critic, policy_delay=a.policy_delay, tau=a.tau,
             bc_weight=a.bc_weight, actor_l2=a.actor_l2, normalize_q=a.normalize_q,
-            fused=str(cfg.device) == "cpu" or None,
-            matmul_precision=a.get("matmul_precision", "ieee"),
+            fused=self.device == "cpu" or None, matmul_precision=a.matmul_precision,
         )  # fmt: skip
         self.critic = critic
         self.replay = make_replay(
             capacity=a.replay_size, prioritized=a.prioritized, alpha=a.alpha, beta=a.beta,
-            batch_size=a.batch_size, device=cfg.device,
+            batch_size=a.batch_size, device=self.device,
         )  # fmt: skip
-        self.beta_schedule = per_beta_schedule(a)
+        self.beta_schedule = a.beta_schedule
         self.replay_keys = list(REPLAY_KEYS)
         if self.critic_key != "observation":
             self.replay_keys += [self.critic_key, ("next", self.critic_key)]
@@ -298,7 +243,7 @@ class Trainer:
         self.episode = 0
         self.best_success = -1.0
         self.clock = PhaseClock()  # time per phase of the loop (rmpl.timing)
-        self.next_eval = cfg.trainer.eval_every
+        self.next_eval = self.T.eval_every
         self.recorder = None
 
     # ------------------------------------------------------------------ state
@@ -313,7 +258,7 @@ class Trainer:
             "updater": self.updater.state_dict(),
             "explore": self.explore.state_dict(),
             "rng": rng_state(self.env),
-            "config": OmegaConf.to_container(self.cfg, resolve=True),
+            "config": self.config,
             "obs_dim": int(self.env.observation_spec["observation"].shape[-1]),
             "vae": self.vae_info,
             "timing": self.clock.totals(),
@@ -337,7 +282,7 @@ class Trainer:
         set_rng_state(self.env, s["rng"])
 
     def anneal_per_beta(self) -> None:
-        """Set PER's beta for the current step (:func:`per_beta_schedule`; no-op when fixed)."""
+        """Set PER's beta for the current step (``algo.beta_schedule``; no-op when fixed)."""
         if self.beta_schedule is not None:
             from rmpl.memory import anneal_beta
 
@@ -365,8 +310,7 @@ class Trainer:
 
         Returns the number of env steps taken.
         """
-        T = self.cfg.trainer
-        b = demo_budget(T)
+        b = self.T.demo_budget()
         n, n_bc, n_dagger = b["demo_steps"], b["bc_updates"], b["dagger_steps"]
         if n <= 0 or self.step > 0:
             return 0
@@ -397,17 +341,14 @@ class Trainer:
     def demonstrator(self):
         """The residual demonstrator named by ``trainer.demonstrator`` (built once)."""
         if getattr(self, "_demo", None) is None:
-            name = self.cfg.trainer.demonstrator
-            if name == "oracle":
+            if self.T.demonstrator == "oracle":
                 from rmpl.demo import OracleResidual
 
-                self._demo = OracleResidual(to_container(self.cfg.rmp))
-            elif name == "heuristic":
+                self._demo = OracleResidual(self.rmp.as_dict())
+            else:  # heuristic (checked by TrainerSettings)
                 from rmpl.heuristic import HeuristicResidual
 
-                self._demo = HeuristicResidual(action_scale=self.cfg.rmp.action_scale)
-            else:
-                raise UsageError(f"trainer.demonstrator={name!r}; allowed: oracle, heuristic")
+                self._demo = HeuristicResidual(action_scale=self.rmp.action_scale)
         return self._demo
 
     def _demo_rollouts(self, demo, actor, n: int, noise: float) -> tuple[int, list[bool]]:
@@ -434,7 +375,7 @@ class Trainer:
         if n <= 0 or not self.bc:
             return
         opt = self.updater.actor_optim
-        bs = int(self.cfg.trainer.get("bc_batch_size") or self.cfg.algo.batch_size)
+        bs = self.T.bc_batch_size or self.algo.batch_size
         from rmpl.memory import sample_batch
 
         for _ in range(n):
@@ -450,11 +391,11 @@ class Trainer:
         """Deterministic actor on the fixed scenes ``eval.seed + i``; the first one is recorded."""
         from rmpl.rollout import run_episode, summarize
 
-        n, seed0 = self.cfg.trainer.eval_episodes, self.eval_seed
+        n, seed0 = self.T.eval_episodes, self.eval_seed
         trials = []
         for i in range(n):
             rec = None
-            if i == 0 and self.cfg.trainer.record_eval:
+            if i == 0 and self.T.record_eval:
                 from rmpl.viz import EpisodeRecorder
 
                 path = (
@@ -484,23 +425,24 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
     from torchrl.record.loggers import get_logger
     from tqdm import tqdm
 
-    check_train_config(cfg)
+    st = check_train_config(cfg)
+    run, T = st["run"], st["trainer"]
     run_dir.mkdir(parents=True, exist_ok=True)
     if (run_dir / "finished").exists():
         print(f"[rmpl.train] {run_dir} is finished; nothing to do (delete it to retrain)")
         return json.loads((run_dir / "finished").read_text() or "{}")
-    torch.set_num_threads(int(cfg.threads))
+    torch.set_num_threads(run.threads)
     ckpt_path = run_dir / "checkpoint.pt"
-    src = cfg.trainer.get("extend_from")
+    src = T.extend_from
     if src and not ckpt_path.exists():  # once copied, a rerun resumes like any other
-        step = extend_run(Path(str(src)), run_dir, OmegaConf.to_container(cfg, resolve=True))
-        print(f"[rmpl.train] extending {src} from step {step} to {cfg.trainer.total_steps}")
+        step = extend_run(Path(src), run_dir, OmegaConf.to_container(cfg, resolve=True))
+        print(f"[rmpl.train] extending {src} from step {step} to {T.total_steps}")
     resume = load_checkpoint(ckpt_path) if ckpt_path.exists() else None
     tr = Trainer(cfg, run_dir)
     (run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
     if resume is not None:
         tr.restore(resume)
-        every = int(cfg.trainer.eval_every)
+        every = T.eval_every
         if resume["config"].get("trainer", {}).get("eval_every", every) != every:
             tr.next_eval = tr.step + every  # an extension with a new interval starts it now
         truncate_logs(run_dir, tr.episode, tr.step)
@@ -513,13 +455,12 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             logger = get_logger("tensorboard", logger_name=str(run_dir), experiment_name="tb")
         except Exception as e:  # noqa: BLE001
             print(f"[rmpl.train] tensorboard unavailable ({e}); logging CSV")
-    T = cfg.trainer
     total = T.total_steps
     bar = tqdm(
         total=total, initial=tr.step, disable=not T.progress, dynamic_ncols=True, desc="train"
     )
     tr.clock.restart()  # set-up (env, VAE, buffers) is not charged to a phase
-    if tr.step == 0 and T.demo_steps > 0 and T.demo_cap != 0:
+    if tr.step == 0 and T.demos:
         demo_steps = tr.run_demos(logger, bar)
         tr.step += demo_steps
         tr.rl_start = tr.step
@@ -533,8 +474,8 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
             f"[eval after BC pre-training] success {ev['success_rate']:.0%} collide {ev['collision_rate']:.0%}"
         )
         tr.clock.lap("demos")
-    books = Books(tr, logger, bar, total_steps=int(total), eval_every=int(T.eval_every),
-                  checkpoint_every=int(T.checkpoint_every))  # fmt: skip
+    books = Books(tr, logger, bar, total_steps=total, eval_every=T.eval_every,
+                  checkpoint_every=T.checkpoint_every)  # fmt: skip
     if tr.step < total:
         run_rl(tr, books)
     books.close()
@@ -545,7 +486,7 @@ def train(cfg: DictConfig, run_dir: Path) -> dict | None:
         "episode": tr.episode,
         "best_success": tr.best_success,
         "timing": timing,
-        "host": {**host(), "threads": int(cfg.threads), "device": str(cfg.device)},
+        "host": {**host(), "threads": run.threads, "device": run.device},
     }
     (run_dir / "finished").write_text(json.dumps(summary))
     return summary
@@ -561,15 +502,13 @@ def run_rl(tr: Trainer, books: Books) -> None:
     from rmpl.parallel import LocalEnv, WorkerEnvs, env_seeds, make_batched_env, make_worker_env
     from rmpl.rollout import base_env_of
 
-    cfg = tr.cfg
-    n = check_collector_config(cfg)
+    n = tr.collector.num_envs
     if n == 1:
         envs = LocalEnv(tr.env)
     else:
         make = functools.partial(make_worker_env, tr.task, **tr.stack_kw)
-        seeds = env_seeds(int(cfg.seed), n, tr.episode)
-        backend = cfg.collector.get("backend", "parallel")
-        batched = make_batched_env(make, seeds, backend, threads=int(cfg.threads))
+        seeds = env_seeds(tr.run.seed, n, tr.episode)
+        batched = make_batched_env(make, seeds, tr.collector.backend, threads=tr.run.threads)
         envs = WorkerEnvs(batched, tr.task, base_env_of(tr.env).body_name)
     try:
         _rl_loop(tr, books, envs)
@@ -582,16 +521,16 @@ def _rl_loop(tr: Trainer, books: Books, envs) -> None:
     of N >= 1 (:class:`rmpl.parallel.LocalEnv` or :class:`rmpl.parallel.WorkerEnvs`)."""
     from rmpl.parallel import reset_ou_state
 
-    cfg, T = tr.cfg, tr.cfg.trainer
-    n, total = envs.n, int(T.total_steps)
-    utd, every = int(cfg.algo.utd), int(cfg.algo.get("update_every", 1))
+    A, T = tr.algo, tr.T
+    n, total = envs.n, T.total_steps
+    utd, every = A.utd, A.update_every
     # algo.q_weight_ramp: env steps over which w_Q of the actor loss goes 0 -> 1 from the first
     # RL step (tr.rl_start, after the demonstrations; checkpointed, so resume reproduces it)
-    q_ramp = int(cfg.algo.get("q_weight_ramp", 0) or 0)
+    q_ramp = A.ramp_steps
     # trainer.label_online: the demonstrator labels every RL transition too, so the BC term
     # (algo.bc_weight) pulls towards it on the policy's own states (DAgger inside TD3)
-    label_online = bool(T.get("label_online", False)) and tr.bc
-    record = int(T.record_every or 0)
+    label_online = T.label_online and tr.bc
+    record = T.record_every or 0
     if record and not envs.recordable:
         books.bar.write(
             "[rmpl.train] collector.num_envs > 1: training episodes are not recorded "
@@ -652,7 +591,7 @@ def _rl_loop(tr: Trainer, books: Books, envs) -> None:
         writer.flush(force=any(done) or end)
         tr.clock.lap("store")
         tr.anneal_per_beta()
-        if tr.step >= T.warmup_steps and len(tr.replay) >= cfg.algo.batch_size:
+        if tr.step >= T.warmup_steps and len(tr.replay) >= A.batch_size:
             if q_ramp > 0:  # the value term of the actor loss comes in linearly
                 tr.updater.q_weight = min(1.0, (tr.step - tr.rl_start) / q_ramp)
             for _ in range(update_rounds(tr.step, n, every) * utd):
@@ -687,7 +626,7 @@ def _rl_loop(tr: Trainer, books: Books, envs) -> None:
 
 def _on_device(tr: Trainer, td: TensorDictBase, keys) -> TensorDictBase:
     """The entries ``keys`` of ``td`` on the run's device (worker envs live on the CPU)."""
-    dev = torch.device(tr.cfg.device)
+    dev = torch.device(tr.device)
     sub = td.select(*[k for k in keys if k in td.keys()])
     return sub if sub.get(keys[0]).device == dev else sub.to(dev)
 
@@ -708,7 +647,7 @@ def _explore(tr: Trainer, td: TensorDictBase) -> TensorDictBase:
     from rmpl.parallel import OU_KEYS
 
     here = td.get("observation").device
-    if here == torch.device(tr.cfg.device):
+    if here == torch.device(tr.device):
         return tr.explore(td)
     out = tr.explore(_on_device(tr, td, ("observation", *OU_KEYS)))
     for k in ("action", *OU_KEYS):

@@ -248,7 +248,7 @@ def test_one_env_is_the_trainers_own_env_as_a_batch_of_one(tmp_path):
     from rmpl.train import Trainer
 
     tr = Trainer(_cfg(), tmp_path)
-    twin = make_stack(tr.task, seed=int(tr.cfg.seed), **tr.stack_kw)  # the same env, alone
+    twin = make_stack(tr.task, seed=tr.run.seed, **tr.stack_kw)  # the same env, alone
     envs = LocalEnv(tr.env)
     td, ref = envs.reset(), twin.reset()
     assert td.batch_size == (1,) and envs.action_spec.shape == (1, 7)

@@ -300,25 +300,25 @@ def recipe_budget(experiment: str = "rpl_single", overrides: tuple[str, ...] = (
     from hydra import compose, initialize_config_dir
 
     from rmpl.config import CONF_DIR
-    from rmpl.train import demo_budget
+    from rmpl.train_settings import AlgoSettings, TrainerSettings
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=[f"experiment={experiment}", *overrides])
-    T, A = cfg.trainer, cfg.algo
-    d = demo_budget(T)
+    T, A = TrainerSettings.from_cfg(cfg), AlgoSettings.from_cfg(cfg)
+    d = T.demo_budget()
     on = d["demo_steps"] > 0  # no demonstrations: no DAgger, BC or warm-up either
     rounds = d["dagger_rounds"] if on else 0
     demo = (d["demo_steps"] + rounds * d["dagger_steps"]) if on else 0
-    rl = int(T.total_steps) - demo
+    rl = T.total_steps - demo
     return {
         "demo_steps": demo,
         "rl_steps": rl,
-        "updates_per_step": int(A.get("utd", 1)) / int(A.get("update_every", 1)),
-        "labels": bool(T.get("label_online", False)),
+        "updates_per_step": A.utd / A.update_every,
+        "labels": T.label_online,
         "bc_updates": (1 + rounds) * d["bc_updates"] if on else 0,
         "critic_updates": d["critic_warmup_updates"] if on else 0,
         # one evaluation after the demonstrations (when there are any), then every eval_every
-        "eval_episodes": int(T.eval_episodes) * ((rl // int(T.eval_every)) + (demo > 0)),
+        "eval_episodes": T.eval_episodes * ((rl // T.eval_every) + (demo > 0)),
         "horizon": int(cfg.env.horizon),
     }
 

@@ -131,6 +131,21 @@ tables:
         train: python -m rmpl.train experiment=rpl_single recipe=paper algo.sigma_init=0.3 algo.sigma_end=0.1 algo.sigma_anneal_steps=50000 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: runs/rpl_single/algo.sigma_anneal_steps=50000,algo.sigma_end=0.1,algo.sigma_init=0.3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: beta
+        label: "#8 on #5: PER beta annealed to 1: `algo.beta_end=1.0`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 algo.beta_end=1.0 algo.beta_anneal_steps=300000 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: runs/rpl_single/algo.beta_anneal_steps=300000,algo.beta_end=1.0,algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: lr
+        label: "#9 on #5: learning rate 3e-4: `algo.lr=3e-4`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 algo.lr=3e-4 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: runs/rpl_single/algo.lr=3e-4,algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+      - id: alpha
+        label: "#10 on #5: PER alpha 0.4: `algo.alpha=0.4`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 algo.alpha=0.4 obs=state trainer.total_steps=300000 seed=0..2
+        eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
+        files: runs/rpl_single/algo.alpha=0.4,algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: floor_zero
         label: "floor: zero residual (RMPflow alone)"
         eval: python -m rmpl.eval experiment=rpl_single policy=zero eval.scenes=test eval.trials=100

@@ -24,9 +24,9 @@ tables:
       solves every one. With the obstacles' true state in place of the image, the recommended recipe
       solves every test scene too, on each of its three seeds at the protocol's 100k steps, so with
       privileged state learning closes the whole gap the baseline leaves. From the image, the
-      recommended method's first two seeds solve 86% and 90% of the test scenes (the paper: 84 +-
-      6%), below its 100% with privileged state and the oracle's 100%: that gap is what perception
-      costs here. On the same perception with no learning (the set CNN both seeds deploy), the
+      recommended method's first three seeds solve 86, 90 and 92% of the test scenes (the paper: 84
+      +- 6%), below its 100% with privileged state and the oracle's 100%: that gap is what perception
+      costs here. On the same perception with no learning (the set CNN every seed deploys), the
       classical collision leaf does better: 95% on the same scenes, so on A the learned residual
       does not beat the classical floor. Without the RMPflow baseline (VL, the same recipe and
       perception) the first seed solves 21% and stops near the goal on another 19%, 40% in the
@@ -91,10 +91,12 @@ tables:
       with a wide spread between seeds. One change at a time, only n-step returns (#5) learns at
       all: on its three seeds about as much as the five together, with a wider spread, while the
       near-goal boost, no offset, action bound 1 and the exploration schedule stay at zero on every
-      seed run so far (seeds 0-2 of the boost, seeds 0 and 1 of no offset, the action bound and the
-      exploration schedule). Both
+      seed run so far (seeds 0-2 of the boost and of no offset, seeds 0 and 1 of the action bound
+      and the exploration schedule). Both
       stay far below the teacher recipe (table A's `obs=state` row) and the oracle floor, and far
-      from the study's 80% stop. The rows short of three seeds wait for theirs.
+      from the study's 80% stop. #7 ("what helps, together") is #5 itself; #8-#10, one change each
+      on #5 chosen on validation (docs/protocol.md), and the rows short of three seeds wait for
+      their runs.
     rows:
       - id: paper
         label: "#0 the paper, Appendix A.2: `recipe=paper`"

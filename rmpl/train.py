@@ -106,7 +106,8 @@ def run_settings(cfg: DictConfig) -> dict:
         )
     vision = VisionSettings.from_cfg(cfg) if obs.kind == "vision" else None
     return {
-        "run": run, "algo": AlgoSettings.from_cfg(cfg), "trainer": TrainerSettings.from_cfg(cfg),
+        "run": run, "algo": AlgoSettings.from_dict(cfg.algo),
+        "trainer": TrainerSettings.from_dict(cfg.trainer),
         "collector": CollectorSettings.from_cfg(cfg), "obs": obs, "rmp": RmpSettings.from_cfg(cfg),
         "eval": ev, "vision": vision,
     }  # fmt: skip

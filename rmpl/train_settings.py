@@ -4,7 +4,7 @@
     TrainerSettings   the budget, the teacher phases, evaluations, checkpoints, logs  (trainer.*)
 
 The companions of :mod:`rmpl.settings` (the env, the observation, the RMP tree, the VAE, an
-evaluation): each ``from_cfg(cfg)`` checks its values and raises :class:`rmpl.errors.UsageError`
+evaluation): each ``from_dict(group)`` checks its values and raises :class:`rmpl.errors.UsageError`
 with one line naming the setting (the entry points print it and exit with code 2); an unknown
 key of either group is an error too. conf/algo/td3.yaml and conf/trainer/default.yaml say what
 every setting means; the dataclass defaults are what a config without the key means.
@@ -106,8 +106,9 @@ class AlgoSettings:
             raise UsageError(f"algo.q_weight_ramp={ramp!r} must be a non-negative integer")
 
     @classmethod
-    def from_cfg(cls, cfg) -> AlgoSettings:
-        return cls(**_decoded(cls, cfg.algo, "algo"))
+    def from_dict(cls, d) -> AlgoSettings:
+        """From the ``algo`` group (a config node or a dict)."""
+        return cls(**_decoded(cls, d, "algo"))
 
     @property
     def beta_schedule(self) -> tuple[float, float, int] | None:
@@ -168,8 +169,9 @@ class TrainerSettings:
             _flag(f"trainer.{name}", getattr(self, name))
 
     @classmethod
-    def from_cfg(cls, cfg) -> TrainerSettings:
-        d = _decoded(cls, cfg.trainer, "trainer")
+    def from_dict(cls, d) -> TrainerSettings:
+        """From the ``trainer`` group (a config node or a dict)."""
+        d = _decoded(cls, d, "trainer")
         if d.get("extend_from") is not None:
             d["extend_from"] = str(d["extend_from"])
         return cls(**d)

@@ -304,7 +304,7 @@ def recipe_budget(experiment: str = "rpl_single", overrides: tuple[str, ...] = (
 
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose("config", overrides=[f"experiment={experiment}", *overrides])
-    T, A = TrainerSettings.from_cfg(cfg), AlgoSettings.from_cfg(cfg)
+    T, A = TrainerSettings.from_dict(cfg.trainer), AlgoSettings.from_dict(cfg.algo)
     d = T.demo_budget()
     on = d["demo_steps"] > 0  # no demonstrations: no DAgger, BC or warm-up either
     rounds = d["dagger_rounds"] if on else 0

@@ -24,18 +24,18 @@ tables:
       solves every one. With the obstacles' true state in place of the image, the recommended recipe
       solves every test scene too, on each of its three seeds at the protocol's 100k steps, so with
       privileged state learning closes the whole gap the baseline leaves. From the image, the
-      recommended method's first four seeds solve 86, 90, 92 and 63% of the test scenes (the paper:
+      recommended method's five seeds solve 86, 90, 92, 63 and 90% of the test scenes (the paper:
       84 +- 6%); seed 3's validation success fell from 85% to 65% over its last evaluations, and the
       protocol deploys the final checkpoint, so most of the spread between seeds is that seed. All
-      four stay below the recipe's 100% with privileged state and the oracle's 100%: that gap is
+      five stay below the recipe's 100% with privileged state and the oracle's 100%: that gap is
       what perception costs here. On the same perception with no learning (the set CNN every seed
       deploys), the classical collision leaf does better: 95% on the same scenes, so on A the
       learned residual does not beat the classical floor. Without the RMPflow baseline (VL, the
       same recipe and perception) the first two seeds solve 21% and 20% and stop near the goal on
       another 19% and 8% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
       their failures time out short of the goal rather than collide, so building the residual on
-      RMPflow (RPL) is worth most of A's success here. The other seeds of both rows and the
-      `recipe=paper` rows wait for their runs (the commands below). The prior rows are
+      RMPflow (RPL) is worth most of A's success here. VL's other seeds and the `recipe=paper`
+      rows wait for their runs (the commands below). The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:

@@ -31,8 +31,8 @@ tables:
       what perception costs here. On the same perception with no learning (the set CNN every seed
       deploys), the classical collision leaf does better: 95% on the same scenes, so on A the
       learned residual does not beat the classical floor. Without the RMPflow baseline (VL, the
-      same recipe and perception) the first two seeds solve 21% and 20% and stop near the goal on
-      another 19% and 8% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
+      same recipe and perception) the first three seeds solve 21, 20 and 28% and stop near the goal
+      on another 19, 8 and 12% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
       their failures time out short of the goal rather than collide, so building the residual on
       RMPflow (RPL) is worth most of A's success here. VL's other seeds and the `recipe=paper`
       rows wait for their runs (the commands below). The prior rows are
@@ -144,7 +144,7 @@ tables:
         label: "#9 on #5: learning rate 3e-4: `algo.lr=3e-4`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 algo.lr=3e-4 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
-        files: runs/rpl_single/algo.lr=3e-4,algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
+        files: runs/rpl_single/algo.lr=0.0003,algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: alpha
         label: "#10 on #5: PER alpha 0.4: `algo.alpha=0.4`"
         train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 algo.alpha=0.4 obs=state trainer.total_steps=300000 seed=0..2

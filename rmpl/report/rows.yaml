@@ -96,9 +96,10 @@ tables:
       seed run so far (seeds 0-2 of the boost and of no offset, seeds 0 and 1 of the action bound
       and the exploration schedule). Both
       stay far below the teacher recipe (table A's `obs=state` row) and the oracle floor, and far
-      from the study's 80% stop. #7 ("what helps, together") is #5 itself; #8-#10, one change each
-      on #5 chosen on validation (docs/protocol.md), and the rows short of three seeds wait for
-      their runs.
+      from the study's 80% stop. #7 ("what helps, together") is #5 itself. Of #8-#10, one change
+      each on #5 chosen on validation (docs/protocol.md), the first seed of #8 (PER's beta
+      annealed to 1) lands where #5's seed 0 did; its other seeds, #9, #10 and the rows short of
+      three seeds wait for their runs.
     rows:
       - id: paper
         label: "#0 the paper, Appendix A.2: `recipe=paper`"

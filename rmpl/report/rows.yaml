@@ -34,8 +34,11 @@ tables:
       same recipe and perception) the first three seeds solve 21, 20 and 28% and stop near the goal
       on another 19, 8 and 12% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
       their failures time out short of the goal rather than collide, so building the residual on
-      RMPflow (RPL) is worth most of A's success here. VL's other seeds and the `recipe=paper`
-      rows wait for their runs (the commands below). The prior rows are
+      RMPflow (RPL) is worth most of A's success here. The paper's method as written
+      (`recipe=paper`, RPL on the unsupervised VAE's latent) solves no test scene on its first
+      seed: 74% of the trials end at the horizon, most far from the goal, and 26% collide, the
+      retreat the reward-alone study below diagnoses. Its other seeds, the `recipe=paper` VL row
+      and VL's last two seeds wait for their runs (the commands below). The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:
@@ -97,9 +100,9 @@ tables:
       and the exploration schedule). Both
       stay far below the teacher recipe (table A's `obs=state` row) and the oracle floor, and far
       from the study's 80% stop. #7 ("what helps, together") is #5 itself. Of #8-#10, one change
-      each on #5 chosen on validation (docs/protocol.md), the first seed of #8 (PER's beta
-      annealed to 1) lands where #5's seed 0 did; its other seeds, #9, #10 and the rows short of
-      three seeds wait for their runs.
+      each on #5 chosen on validation (docs/protocol.md), the first seeds of #8 (PER's beta
+      annealed to 1) and #9 (learning rate 3e-4) land near #5's seed 0, neither near 80%; their
+      other seeds, #10 and the rows short of three seeds wait for their runs.
     rows:
       - id: paper
         label: "#0 the paper, Appendix A.2: `recipe=paper`"

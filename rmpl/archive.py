@@ -8,13 +8,18 @@ the results page is built from into the data folder, with the same layout:
   settings, end-of-training record, episode and validation logs, phase clock, and every
   ``eval_*.json`` copy beside its checkpoint): never a checkpoint, replay buffer or recording;
 - ``eval/NAME/OVERRIDES/eval.json``: an evaluation of no run (a floor: ``policy=zero``,
-  ``oracle``, ...), whose trials no run folder holds.
+  ``oracle``, ...), whose trials no run folder holds;
+- ``pretrain/KIND/NAME/metrics.json``: each pretrained model an archived run reads (its VAE under
+  ``outputs/vae/``, its set CNN under ``outputs/perception/``): settings, quality and the
+  pretraining's wall-clock, once however many runs share it; the run's ``pretrained.json`` names
+  them (``{"vae": "vae/NAME", "perception": "perception/NAME"}``).
 
 ``python -m rmpl.report results`` reads only this folder, so a clean checkout rebuilds the page.
 """
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -64,3 +69,24 @@ def archive_eval(
     dst = data / "eval" / rel / "eval.json"
     _copy(out_dir / "eval.json", dst)
     return dst
+
+
+def archive_pretrained(
+    run_data: Path, models: dict[str, Path], data: Path = DATA, outputs: Path = Path("outputs")
+) -> dict[str, str]:
+    """Copy each ``models`` folder's metrics.json (a folder under ``outputs``) to
+    ``data/pretrain/...`` and name them in ``run_data/pretrained.json`` (``run_data``: the run's
+    folder under ``data/runs``); the names written. A model outside ``outputs`` or without a
+    metrics.json is left out."""
+    names = {}
+    for kind, folder in sorted(models.items()):
+        rel = _under(Path(folder), outputs)
+        if rel is None or not (Path(folder) / "metrics.json").is_file():
+            continue
+        _copy(Path(folder) / "metrics.json", data / "pretrain" / rel / "metrics.json")
+        names[kind] = rel.as_posix()
+    if names:
+        tmp = run_data / "pretrained.json.tmp"
+        tmp.write_text(json.dumps(names, indent=2) + "\n")
+        tmp.replace(run_data / "pretrained.json")
+    return names

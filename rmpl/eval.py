@@ -46,7 +46,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -54,7 +54,7 @@ import torch
 from omegaconf import DictConfig
 from tensordict.nn import TensorDictModuleBase
 
-from rmpl.archive import archive_eval, archive_run
+from rmpl.archive import archive_eval, archive_pretrained, archive_run
 from rmpl.checkpoint import load_checkpoint
 from rmpl.config import CONF_DIR, flatten, hydra_app, to_container
 from rmpl.errors import UsageError
@@ -363,7 +363,9 @@ def render_settings(env_cfg: dict, train_env: dict) -> tuple[dict, list[str]]:
 class Source:
     """What one evaluated policy is built from: its checkpoint (None for a floor without a run),
     the run's stored config and typed settings, its VAE and its perception (what its readout
-    slots read when deployed: a LatentReadout or a SetPerception; None without a readout)."""
+    slots read when deployed: a LatentReadout or a SetPerception; None without a readout), and
+    the folders of the pretrained models it reads (``{"vae": DIR, "perception": DIR}``: their
+    metrics.json go with a final number into docs/data, :func:`rmpl.archive.archive_pretrained`)."""
 
     path: Path | None
     state: dict | None
@@ -372,12 +374,13 @@ class Source:
     rmp: RmpSettings
     vae: object = None
     perception: object = None
+    models: dict = field(default_factory=dict)
 
 
 def perception_of(src: Source, readout, ev: EvalSettings, progress: bool) -> tuple[object, str]:
     """(what the run's readout slots read when deployed, a note for the log) from its
     ``obs.deploy`` (``eval.privileged=positions`` reads the simulator instead: the readout only
-    gives the slots)."""
+    gives the slots); a set CNN's folder goes into ``src.models``."""
     deploy = src.obs.deploy
     if ev.privileged == "positions" or deploy.source == "readout":
         return readout, ""
@@ -390,6 +393,7 @@ def perception_of(src: Source, readout, ev: EvalSettings, progress: bool) -> tup
         task, src.rmp.as_dict(), readout.num_slots, deploy.cnn, progress=progress, vae=src.vae,
         vae_path=src.state.get("vae", {}).get("path"),
     )  # fmt: skip
+    src.models["perception"] = Path(where)
     return net, f"the set CNN {where}"
 
 
@@ -416,7 +420,8 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
         for p in find_checkpoints(cfg):
             state, tcfg, vae, readout = load_learned(p)
             obs, rmp = run_settings(tcfg, f"checkpoint={p}")  # the run's perception, deployed
-            sources.append((Source(p, state, tcfg, obs, rmp, vae), readout))
+            models = {"vae": Path(state["vae"]["path"]).parent} if vae is not None else {}
+            sources.append((Source(p, state, tcfg, obs, rmp, vae, models=models), readout))
     else:  # a floor: the policy reads nothing of the observation
         state_obs = ObsSettings(kind="state", relative=True)
         sources.append(
@@ -551,6 +556,10 @@ def run_eval(cfg: DictConfig, out_dir: Path) -> dict:
     if ev.archive and ev.scenes == "test" and ev.seed is None:  # a final number: docs/data/
         runs = sorted({Path(g["checkpoint"]).parent for g in groups if g["checkpoint"]})
         kept = [archive_run(r) for r in runs] if runs else [archive_eval(out_dir)]
+        models = {s.path.parent: s.models for s, _ in sources if s.path is not None}
+        for r, k in zip(runs, kept):
+            if k is not None and models.get(r):
+                archive_pretrained(k, models[r])
         for r, k in zip(runs or [out_dir], kept):
             print("[rmpl.eval] " + (f"kept the results of {r} in {k}" if k else
                   f"{r} is not under sweeps/ or outputs/eval/: not kept in docs/data"))  # fmt: skip

@@ -320,6 +320,41 @@ def test_wall_clock_sums_each_phases_last_record_at_or_before_each_step(tmp_path
     assert report.runs.wall_clock(tmp_path / "none")[0].size == 0
 
 
+def test_pretraining_counts_each_model_once_with_its_recorded_clock(tmp_path):
+    """The pretraining part of a row's compute line: each model its runs' pretrained.json name,
+    once however many runs share it, with the wall-clock its archived metrics.json records;
+    what is not recorded says so."""
+    from rmpl.archive import archive_pretrained
+    from rmpl.report.results import pretraining
+
+    outputs, data = tmp_path / "outputs", tmp_path / "data"
+    vae, cnn = outputs / "vae" / "vae_a", outputs / "perception" / "set_cnn_b"
+    for d, m in ((vae, {"collect_s": 360.0, "train_s": 540.0}), (cnn, {"goal_rms_cm": 2.0})):
+        d.mkdir(parents=True)
+        (d / "metrics.json").write_text(json.dumps(m))
+    runs = []
+    for i in range(2):
+        r = data / "runs" / "rpl_single" / f"seed={i}"
+        r.mkdir(parents=True)
+        (r / "config.yaml").write_text("obs:\n  kind: vision\n")
+        names = archive_pretrained(r, {"vae": vae, "perception": cnn, "x": tmp_path / "elsewhere"},
+                                   data=data, outputs=outputs)  # fmt: skip
+        assert names == {"perception": "perception/set_cnn_b", "vae": "vae/vae_a"}
+        runs.append(r)
+    assert (data / "pretrain" / "vae" / "vae_a" / "metrics.json").is_file()
+    line = pretraining(runs, data)
+    assert line == ("pretraining, once for these runs: VAE vae_a 0.25 h wall-clock (collection "
+                    "6 min, fit 9 min), set CNN set_cnn_b (time not recorded)")  # fmt: skip
+    old = data / "runs" / "rpl_single" / "seed=2"  # archived before its models were named
+    old.mkdir()
+    (old / "config.yaml").write_text("obs:\n  kind: vision\n")
+    assert pretraining([*runs, old], data).endswith(", 1 image run(s): models not recorded")
+    state = data / "runs" / "rpl_single" / "obs=state"
+    state.mkdir()
+    (state / "config.yaml").write_text("obs:\n  kind: state\n")
+    assert pretraining([state], data) is None
+
+
 @pytest.mark.slow
 def test_results_page_states_each_rows_compute_and_draws_as_learning_curves(sweep, tmp_path):
     """A's recommended-RPL row filled from the real runs' checkpoints: its compute line is the sum

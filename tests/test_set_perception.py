@@ -2,6 +2,7 @@
 
 import json
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -176,7 +177,7 @@ def test_eval_reads_the_set_perception_the_run_deploys(tmp_path, monkeypatch):
                      "obs.deploy.hold=true", "obs.deploy.cnn.init=fresh", common=common), run)  # fmt: skip
 
     def ev(at=run, *extra, name):
-        return run_eval(_image_cfg("eval.trials=2", f"run={at}", *extra, common=common),
+        return run_eval(_image_cfg("eval.trials=2", f"run='{at}'", *extra, common=common),
                         tmp_path / name)  # fmt: skip
 
     res = ev(name="cnn")
@@ -189,7 +190,18 @@ def test_eval_reads_the_set_perception_the_run_deploys(tmp_path, monkeypatch):
     assert metrics["settings"]["scenes"] == 40 and metrics["settings"]["counts"] == [1]
     # the training run's shapes (as for C: the cylinder stays unseen), not the evaluation's three
     assert metrics["settings"]["obstacle_shapes"] == ["cuboid", "sphere"]
+    assert metrics["collect_s"] > 0 and metrics["train_s"] > 0  # the results' compute line
     stamp = (tmp_path / where / "model.pt").stat().st_mtime_ns
+    # a final number keeps the models' metrics in docs/data (a VAE outside outputs/ is left out)
+    final = tmp_path / "sweeps" / "rpl_single" / "seed=0"
+    shutil.copytree(run, final, ignore=shutil.ignore_patterns("eval_*.json"))
+    ev(final, "eval.scenes=test", "eval.archive=true", name="final")  # smoke keeps none
+    kept = tmp_path / "docs" / "data"
+    named = json.loads((kept / "runs" / "rpl_single" / "seed=0" / "pretrained.json").read_text())
+    assert named == {"perception": Path(*where.parts[1:]).as_posix()}
+    assert (kept / "pretrain" / named["perception"] / "metrics.json").read_text() == (
+        tmp_path / where / "metrics.json"
+    ).read_text()
     again = ev(name="again")
     assert (tmp_path / where / "model.pt").stat().st_mtime_ns == stamp  # reused, not refitted
     assert [t["final_dist"] for t in again["per_trial"]] == [

@@ -41,6 +41,7 @@ from __future__ import annotations
 import json
 import os
 import sys
+import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -391,6 +392,7 @@ def resolve_set_perception(
             print(f"[rmpl] {out} was fitted from other weights of {init} (digest {cached}, now "
                   f"{digest}): fitting it again", file=sys.stderr)  # fmt: skip
         data_file = data_dir / "collection.pt"
+        t0 = time.time()  # the pretraining's wall-clock, in metrics.json (the results' compute)
         if data_file.exists():
             data = torch.load(data_file, weights_only=True)
         else:
@@ -403,10 +405,12 @@ def resolve_set_perception(
             data_dir.mkdir(parents=True, exist_ok=True)
             torch.save(data, data_dir / "collection.tmp")
             os.replace(data_dir / "collection.tmp", data_file)
+        t_collect = time.time() - t0  # loading it, when another fit collected it
         net, metrics = fit_perception(data, slots=slots, epochs=epochs, seed=seed,
                                       progress=progress,
                                       init_trunk=None if init_vae is None else init_vae[1])  # fmt: skip
-        metrics = {"settings": st, "collection": str(data_dir), **metrics}
+        metrics = {"settings": st, "collection": str(data_dir), **metrics,
+                   "collect_s": t_collect, "train_s": time.time() - t0 - t_collect}  # fmt: skip
         if digest is not None:
             metrics["init_digest"] = digest
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2))

@@ -18,8 +18,11 @@ as img/results_TABLE_curves.png.
 Compute per row: the training runs its trials came from (the run directories of the
 checkpoints), each run's CPU seconds and wall seconds from its ``finished`` record (the sum over
 the loop's phases, rmpl/timing.py), summed over the row's runs, and the CPU models the records
-name (:func:`rmpl.timing.host`; runs trained before it was recorded say "not recorded").
-Evaluation time is not counted.
+name (:func:`rmpl.timing.host`; runs trained before it was recorded say "not recorded"). Then
+the pretrained models the runs read (each run's ``pretrained.json``, rmpl/archive.py), once per
+model however many runs share it, with the wall-clock its metrics.json records (collection and
+fit; "not recorded" for a model fitted before it was, and for image runs archived before their
+models were). Evaluation time is not counted.
 """
 
 from __future__ import annotations
@@ -254,6 +257,38 @@ def compute(runs: list[Path]) -> str | None:
     return line + (f"; {unfinished} run(s) not finished" if unfinished else "")
 
 
+def pretraining(runs: list[Path], root: Path) -> str | None:
+    """The pretrained models ``runs`` read and their recorded wall-clock (module docstring); None
+    when no run reads one."""
+    models, unnamed = {}, 0
+    for r in runs:
+        f = r / "pretrained.json"
+        if f.is_file():
+            models.update({v: k for k, v in json.loads(f.read_text()).items()})
+            continue
+        try:
+            kind = (yaml.safe_load((r / "config.yaml").read_text()) or {})["obs"]["kind"]
+        except (OSError, KeyError, TypeError, yaml.YAMLError):
+            kind = None
+        unnamed += kind == "vision"  # an image run archived before its models were
+    parts = []
+    for name, kind in sorted(models.items(), key=lambda m: (m[1] != "vae", m[0])):
+        try:
+            m = json.loads((root / "pretrain" / name / "metrics.json").read_text())
+        except (OSError, ValueError):
+            m = {}
+        what = f"{'VAE' if kind == 'vae' else 'set CNN'} {Path(name).name}"
+        if m.get("collect_s") is None or m.get("train_s") is None:
+            parts.append(f"{what} (time not recorded)")
+            continue
+        c, t = float(m["collect_s"]), float(m["train_s"])
+        parts.append(f"{what} {(c + t) / 3600:.2f} h wall-clock (collection {c / 60:.0f} min, "
+                     f"fit {t / 60:.0f} min)")  # fmt: skip
+    if unnamed:
+        parts.append(f"{unnamed} image run(s): models not recorded")
+    return "pretraining, once for these runs: " + ", ".join(parts) if parts else None
+
+
 def _lost_compute(lost: dict, table: dict, row: dict) -> str | None:
     gone = lost_entry(lost, table, row)
     if not gone or not gone.get("compute"):
@@ -330,10 +365,11 @@ def render_table(table: dict, root: Path, prior: dict, conf: Path, img: Path | N
         steps = ([f"`{train}`"] if train else []) + [f"`{e}`" for e in evals]
         out.append(f"{i}. " + ", then ".join(steps))
     runs = {r["id"]: row_runs(r, root) for r in table["rows"] if r.get("files")}
-    lines = [(r, compute(runs[r["id"]])) for r in table["rows"] if r["id"] in runs]
+    lines = [(r, compute(runs[r["id"]]), pretraining(runs[r["id"]], root)) for r in table["rows"] if r["id"] in runs]  # fmt: skip
+    lines = [(r, "; ".join(filter(None, [c, p])) or None) for r, c, p in lines]
     lines = [(r, c or _lost_compute(lost, table, r)) for r, c in lines]
     if any(c for _, c in lines):
-        out += ["", "Training compute per row (each run's `finished` record; evaluations not counted):", ""]  # fmt: skip
+        out += ["", "Compute per row (training: each run's `finished` record; pretraining: the models' metrics.json, once per model; evaluations not counted):", ""]  # fmt: skip
         out += [f"- {r['label']}: {c}" for r, c in lines if c]
     curves = [r for r in table["rows"] if r["id"] in (table.get("curves") or []) and runs.get(r["id"])]  # fmt: skip
     if img is not None and curves:

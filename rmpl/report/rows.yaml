@@ -37,8 +37,11 @@ tables:
       RMPflow (RPL) is worth most of A's success here. The paper's method as written
       (`recipe=paper`, RPL on the unsupervised VAE's latent) solves no test scene on its first
       seed: 74% of the trials end at the horizon, most far from the goal, and 26% collide, the
-      retreat the reward-alone study below diagnoses. Its other seeds, the `recipe=paper` VL row
-      and VL's last two seeds wait for their runs (the commands below). The prior rows are
+      retreat the reward-alone study below diagnoses. Its VL (`recipe=paper` without the baseline)
+      solves none either on its first seed: 78% time out (median 0.73 m from the goal) and 22%
+      collide. Their other seeds and VL's last two seeds wait for their runs (the commands below).
+      The pretraining each image row reads is on its compute line; the recommended method's set
+      CNN was fitted before its clock was recorded. The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:

@@ -104,9 +104,9 @@ tables:
       stay far below the teacher recipe (table A's `obs=state` row) and the oracle floor, and far
       from the study's 80% stop. #7 ("what helps, together") is #5 itself. Of #8-#10, one change
       each on #5 chosen on validation (docs/protocol.md), the first seeds of #8 (PER's beta
-      annealed to 1) and #9 (learning rate 3e-4) reach 29 and 39%, within #5's spread between
-      seeds and far from 80%; their other seeds, #10 and the rows short of three seeds wait for
-      their runs.
+      annealed to 1), #9 (learning rate 3e-4) and #10 (PER alpha 0.4) reach 29, 39 and 18%,
+      within #5's spread between seeds and far from 80%; their other seeds and the rows short of
+      three seeds wait for their runs.
     rows:
       - id: paper
         label: "#0 the paper, Appendix A.2: `recipe=paper`"

@@ -35,11 +35,12 @@ tables:
       on another 19, 8 and 12% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
       their failures time out short of the goal rather than collide, so building the residual on
       RMPflow (RPL) is worth most of A's success here. The paper's method as written
-      (`recipe=paper`, RPL on the unsupervised VAE's latent) solves no test scene on its first
-      seed: 74% of the trials end at the horizon, most far from the goal, and 26% collide, the
-      retreat the reward-alone study below diagnoses. Its VL (`recipe=paper` without the baseline)
-      solves none either on its first seed: 78% time out (median 0.73 m from the goal) and 22%
-      collide. Their other seeds and VL's last two seeds wait for their runs (the commands below).
+      (`recipe=paper`, RPL on the unsupervised VAE's latent) solves no test scene on its first two
+      seeds: 74 and 70% of the trials end at the horizon, most far from the goal (median 0.63 and
+      0.82 m), and 26 and 30% collide, the retreat the reward-alone study below diagnoses. Its VL
+      (`recipe=paper` without the baseline) solves none either on its first seed: 78% time out
+      (median 0.73 m from the goal) and 22% collide. Their last seeds and VL's last two seeds wait
+      for their runs (the commands below).
       The pretraining each image row reads is on its compute line; the recommended method's set
       CNN was fitted before its clock was recorded. The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The

@@ -71,19 +71,31 @@ def archive_eval(
     return dst
 
 
+def _clocked(metrics: Path) -> bool:
+    """Whether the metrics.json ``metrics`` records both pretraining clocks."""
+    try:
+        m = json.loads(metrics.read_text())
+    except (OSError, ValueError):
+        return False
+    return m.get("collect_s") is not None and m.get("train_s") is not None
+
+
 def archive_pretrained(
     run_data: Path, models: dict[str, Path], data: Path = DATA, outputs: Path = Path("outputs")
 ) -> dict[str, str]:
     """Copy each ``models`` folder's metrics.json (a folder under ``outputs``) to
     ``data/pretrain/...`` and name them in ``run_data/pretrained.json`` (``run_data``: the run's
     folder under ``data/runs``); the names written. A model outside ``outputs`` or without a
-    metrics.json is left out."""
+    metrics.json is left out; a kept metrics.json that records both clocks is not replaced (the
+    model is named by its settings: pretrained again, it is the same model, counted once)."""
     names = {}
     for kind, folder in sorted(models.items()):
         rel = _under(Path(folder), outputs)
         if rel is None or not (Path(folder) / "metrics.json").is_file():
             continue
-        _copy(Path(folder) / "metrics.json", data / "pretrain" / rel / "metrics.json")
+        dest = data / "pretrain" / rel / "metrics.json"
+        if not _clocked(dest):  # the first record with its clock stands: the model is its settings
+            _copy(Path(folder) / "metrics.json", dest)
         names[kind] = rel.as_posix()
     if names:
         tmp = run_data / "pretrained.json.tmp"

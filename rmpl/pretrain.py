@@ -74,7 +74,12 @@ def pretrain(
     ``vision``, probe, write the checkpoint, figures and ``metrics.json`` into ``out_dir``;
     returns the metrics. ``settings``: the cache key's settings (:func:`rmpl.vision.cache.vae_settings`)."""
     from rmpl.vision.collect import collect_brownian
-    from rmpl.vision.dataset import load_dataset, save_dataset
+    from rmpl.vision.dataset import (
+        collection_time,
+        load_dataset,
+        record_collection_time,
+        save_dataset,
+    )
     from rmpl.vision.figures import reconstruction_grid, traversal_grid
     from rmpl.vision.probe import probe_vae
     from rmpl.vision.train_vae import scene_ids, train_vae
@@ -89,7 +94,8 @@ def pretrain(
     data_dir.parent.mkdir(parents=True, exist_ok=True)
     with (data_dir.parent / f".{data_dir.name}.lock").open("w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # one collection per dataset, even across VAE settings
-        if data_dir.exists():
+        reused = data_dir.exists()
+        if reused:
             data = load_dataset(data_dir)
             print(f"[rmpl.pretrain] reusing dataset {data_dir} ({data.batch_size[0]} images)")
         else:
@@ -101,8 +107,11 @@ def pretrain(
             shutil.rmtree(tmp, ignore_errors=True)
             save_dataset(data, tmp)
             os.replace(tmp, data_dir)  # a crash never leaves half a dataset under the final name
+            record_collection_time(data_dir, time.time() - t0)
             data = load_dataset(data_dir)
-    t_collect = time.time() - t0
+    # what the data cost, also when another fit collected it (None: collected unrecorded)
+    t_collect = collection_time(data_dir)
+    t1 = time.time()
     warn = threads_warning(os.getloadavg()[0], os.cpu_count() or 1, vision.num_threads)
     if warn:
         print(warn, flush=True)
@@ -115,9 +124,10 @@ def pretrain(
         groups=scene_ids(data["goal_pos"]),  # held-out images come from held-out scenes
         **position_labels(data, float(vision.label_weight)),
     )  # fmt: skip
-    t_train = time.time() - t0 - t_collect
+    t_train = time.time() - t1
     metrics = probe_vae(model, data, hist["train_idx"], hist["val_idx"])
-    metrics.update(collect_s=t_collect, train_s=t_train, settings=settings, dataset=str(data_dir))
+    metrics.update(collect_s=t_collect, collect_reused=reused, train_s=t_train, settings=settings,
+                   dataset=str(data_dir))  # fmt: skip
     save_vae(
         out_dir / "vae.pt",
         model,
@@ -134,7 +144,8 @@ def pretrain(
         f"[rmpl.pretrain] {out_dir}: R^2 goal {metrics.get('r2/goal_pos', float('nan')):.3f}, "
         f"obstacle (single-obstacle images) {metrics.get('r2/obstacle_single', float('nan')):.3f}, "
         f"obstacle slots {metrics.get('r2/obstacles_pos', float('nan')):.3f}; "
-        f"collect {t_collect:.0f}s, train {t_train:.0f}s"
+        f"collect {'unrecorded' if t_collect is None else f'{t_collect:.0f}s'}"
+        f"{' (reused)' if reused else ''}, train {t_train:.0f}s"
     )
     return metrics
 

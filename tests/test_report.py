@@ -355,6 +355,35 @@ def test_pretraining_counts_each_model_once_with_its_recorded_clock(tmp_path):
     assert pretraining([state], data) is None
 
 
+def test_archived_pretraining_keeps_the_first_clocked_record_and_fills_an_unclocked_one(tmp_path):
+    """A model pretrained again (its name is its settings) keeps its first record with both
+    clocks; a record without them is replaced by one with them; a fit whose data's collection
+    went unrecorded says so on the compute line."""
+    from rmpl.archive import archive_pretrained
+    from rmpl.report.results import pretraining
+
+    outputs, data = tmp_path / "outputs", tmp_path / "data"
+    vae, cnn = outputs / "vae" / "vae_a", outputs / "perception" / "set_cnn_b"
+    kept_vae = data / "pretrain" / "vae" / "vae_a" / "metrics.json"
+    kept_cnn = data / "pretrain" / "perception" / "set_cnn_b" / "metrics.json"
+    for f, m in ((kept_vae, {"collect_s": 360.0, "train_s": 540.0}), (kept_cnn, {"goal": 2.0})):
+        f.parent.mkdir(parents=True)
+        f.write_text(json.dumps(m))
+    for d, m in ((vae, {"collect_s": 0.01, "train_s": 900.0}),
+                 (cnn, {"collect_s": None, "train_s": 120.0})):  # fmt: skip
+        d.mkdir(parents=True)
+        (d / "metrics.json").write_text(json.dumps(m))
+    r = data / "runs" / "rpl_single" / "seed=0"
+    r.mkdir(parents=True)
+    archive_pretrained(r, {"vae": vae, "perception": cnn}, data=data, outputs=outputs)
+    assert json.loads(kept_vae.read_text()) == {"collect_s": 360.0, "train_s": 540.0}
+    assert json.loads(kept_cnn.read_text()) == {"collect_s": None, "train_s": 120.0}
+    assert pretraining([r], data) == (
+        "pretraining, once for these runs: VAE vae_a 0.25 h wall-clock (collection 6 min, fit "
+        "9 min), set CNN set_cnn_b fit 2 min (its data's collection not recorded)"
+    )
+
+
 @pytest.mark.slow
 def test_results_page_states_each_rows_compute_and_draws_as_learning_curves(sweep, tmp_path):
     """A's recommended-RPL row filled from the real runs' checkpoints: its compute line is the sum

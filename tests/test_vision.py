@@ -521,6 +521,30 @@ def test_reprobe_reproduces_the_pretrain_split_and_adds_mlp_probes(tmp_path):
     assert isinstance(saved["view/obstacle_single_with_shadow"], float)
 
 
+def test_a_fit_that_reuses_a_dataset_reports_what_collecting_it_took(tmp_path):
+    """The pretraining clock (the results' compute): a VAE fitted on a dataset another fit
+    collected reports that collection's recorded wall-clock, not the time spent loading it."""
+    from rmpl.pretrain import pretrain
+    from rmpl.settings import VisionSettings, task_config
+    from rmpl.vision.cache import vae_settings
+    from rmpl.vision.dataset import collection_time
+
+    with initialize_config_dir(config_dir=CONF, version_base="1.3"):
+        cfg = compose("config", overrides=["debug=smoke", "vision.dataset_size=64"])
+    task = task_config(OmegaConf.to_container(cfg.env, resolve=True), pixels=True)
+    vision = VisionSettings.from_dict({**OmegaConf.to_container(cfg.vision), "num_threads": 1,
+                                       "epochs": 1})  # fmt: skip
+    rmp, data = OmegaConf.to_container(cfg.rmp, resolve=True), tmp_path / "data"
+    fit = {"settings": vae_settings(task, vision), "data_dir": data, "progress": False}
+    first = pretrain(task, rmp, vision, out_dir=tmp_path / "a", **fit)
+    assert not first["collect_reused"] and first["collect_s"] > 0
+    assert collection_time(data) == pytest.approx(first["collect_s"])
+    again = pretrain(task, rmp, vision, out_dir=tmp_path / "b", **fit)
+    assert again["collect_reused"] and again["collect_s"] == pytest.approx(first["collect_s"])
+    (tmp_path / "data.time.json").unlink()  # a dataset collected before collections were clocked
+    assert pretrain(task, rmp, vision, out_dir=tmp_path / "c", **fit)["collect_s"] is None
+
+
 def test_camera_features_are_the_pinhole_projection():
     from rmpl.vision.probe import camera_features
 

@@ -373,6 +373,7 @@ def resolve_set_perception(
 
     from rmpl.vision.cache import _key
     from rmpl.vision.collect import collect_brownian
+    from rmpl.vision.dataset import collection_time, record_collection_time
 
     if scenes < 10 or epochs < 1 or slots < 1:
         raise ValueError(f"set perception: scenes={scenes} (>= 10), epochs={epochs}, slots={slots}")
@@ -393,7 +394,8 @@ def resolve_set_perception(
                   f"{digest}): fitting it again", file=sys.stderr)  # fmt: skip
         data_file = data_dir / "collection.pt"
         t0 = time.time()  # the pretraining's wall-clock, in metrics.json (the results' compute)
-        if data_file.exists():
+        reused = data_file.exists()
+        if reused:
             data = torch.load(data_file, weights_only=True)
         else:
             print(f"[rmpl] collecting {scenes} scenes for the set perception into {data_dir}",
@@ -405,12 +407,15 @@ def resolve_set_perception(
             data_dir.mkdir(parents=True, exist_ok=True)
             torch.save(data, data_dir / "collection.tmp")
             os.replace(data_dir / "collection.tmp", data_file)
-        t_collect = time.time() - t0  # loading it, when another fit collected it
+            record_collection_time(data_file, time.time() - t0)
+        t_collect = collection_time(data_file)  # also when another fit collected it
+        t1 = time.time()
         net, metrics = fit_perception(data, slots=slots, epochs=epochs, seed=seed,
                                       progress=progress,
                                       init_trunk=None if init_vae is None else init_vae[1])  # fmt: skip
         metrics = {"settings": st, "collection": str(data_dir), **metrics,
-                   "collect_s": t_collect, "train_s": time.time() - t0 - t_collect}  # fmt: skip
+                   "collect_s": t_collect, "collect_reused": reused,
+                   "train_s": time.time() - t1}  # fmt: skip
         if digest is not None:
             metrics["init_digest"] = digest
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2))

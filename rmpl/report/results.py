@@ -21,8 +21,9 @@ the loop's phases, rmpl/timing.py), summed over the row's runs, and the CPU mode
 name (:func:`rmpl.timing.host`; runs trained before it was recorded say "not recorded"). Then
 the pretrained models the runs read (each run's ``pretrained.json``, rmpl/archive.py), once per
 model however many runs share it, with the wall-clock its metrics.json records (collection and
-fit; "not recorded" for a model fitted before it was, and for image runs archived before their
-models were). Evaluation time is not counted.
+fit; "not recorded" for a model fitted before it was, for the collection of data collected
+before it was, and for image runs archived before their models were). Evaluation time is not
+counted.
 """
 
 from __future__ import annotations
@@ -278,8 +279,12 @@ def pretraining(runs: list[Path], root: Path) -> str | None:
         except (OSError, ValueError):
             m = {}
         what = f"{'VAE' if kind == 'vae' else 'set CNN'} {Path(name).name}"
-        if m.get("collect_s") is None or m.get("train_s") is None:
+        if m.get("train_s") is None:
             parts.append(f"{what} (time not recorded)")
+            continue
+        if m.get("collect_s") is None:
+            t = float(m["train_s"])
+            parts.append(f"{what} fit {t / 60:.0f} min (its data's collection not recorded)")
             continue
         c, t = float(m["collect_s"]), float(m["train_s"])
         parts.append(f"{what} {(c + t) / 3600:.2f} h wall-clock (collection {c / 60:.0f} min, "

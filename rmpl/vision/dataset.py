@@ -8,10 +8,14 @@ Layout (batch size [N]; extra keys are kept as they are):
     goal_pos        (N, 3)      float32
 :func:`save_dataset` writes ``td`` as a memmap folder (``TensorDict.memmap``);
 :func:`load_dataset` opens it again (lazily, from disk) and checks the layout.
+:func:`record_collection_time` keeps the wall-clock a collection took beside it
+(``PATH.time.json``), so a fit that reuses the dataset reports what the data cost
+(:func:`collection_time`); the set perception's collection file uses the same record.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
 
@@ -51,3 +55,23 @@ def load_dataset(path: str | os.PathLike) -> TensorDict:
     if not (path / "meta.json").is_file():
         raise FileNotFoundError(f"{path} is not a TensorDict memmap folder (no meta.json)")
     return check_dataset(TensorDict.load_memmap(path))
+
+
+def _time_file(path: Path) -> Path:
+    return path.with_name(path.name + ".time.json")
+
+
+def record_collection_time(path: str | os.PathLike, seconds: float) -> None:
+    """Record beside the dataset ``path`` (a folder or a file) that collecting it took ``seconds``."""
+    f = _time_file(Path(path))
+    tmp = f.with_name(f.name + ".tmp")
+    tmp.write_text(json.dumps({"collect_s": float(seconds)}) + "\n")
+    tmp.replace(f)
+
+
+def collection_time(path: str | os.PathLike) -> float | None:
+    """The seconds :func:`record_collection_time` recorded for ``path``; None when none was."""
+    try:
+        return float(json.loads(_time_file(Path(path)).read_text())["collect_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None

@@ -35,12 +35,14 @@ tables:
       on another 19, 8 and 12% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
       their failures time out short of the goal rather than collide, so building the residual on
       RMPflow (RPL) is worth most of A's success here. The paper's method as written
-      (`recipe=paper`, RPL on the unsupervised VAE's latent) solves no test scene on its first two
-      seeds: 74 and 70% of the trials end at the horizon, most far from the goal (median 0.63 and
-      0.82 m), and 26 and 30% collide, the retreat the reward-alone study below diagnoses. Its VL
-      (`recipe=paper` without the baseline) solves none either on its first seed: 78% time out
-      (median 0.73 m from the goal) and 22% collide. Their last seeds and VL's last two seeds wait
-      for their runs (the commands below).
+      (`recipe=paper`, RPL on the unsupervised VAE's latent) solves no test scene on any of its
+      three seeds, and none passed 20% in a validation evaluation either, so by the protocol it
+      stays at three seeds and B and C do not run it: 74, 70 and 51% of the trials end at the
+      horizon, most far from the goal (median 0.62, 0.80 and 0.67 m), and 26, 30 and 49% collide
+      (the hand and forearm, links 4-7), the retreat the reward-alone study below diagnoses. Its
+      VL (`recipe=paper` without the baseline) solves none either on its first seed: 78% time out
+      (median 0.73 m from the goal) and 22% collide. VL's last two seeds, of both methods, wait for
+      their runs (the commands below).
       The pretraining each image row reads is on its compute line; the recommended method's set
       CNN was fitted before its clock was recorded. The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
@@ -150,8 +152,8 @@ tables:
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: runs/rpl_single/algo.beta_anneal_steps=300000,algo.beta_end=1.0,algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: lr
-        label: "#9 on #5: learning rate 3e-4: `algo.lr=3e-4`"
-        train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 algo.lr=3e-4 obs=state trainer.total_steps=300000 seed=0..2
+        label: "#9 on #5: learning rate 3e-4: `algo.lr=0.0003`"
+        train: python -m rmpl.train experiment=rpl_single recipe=paper algo.n_step=3 algo.lr=0.0003 obs=state trainer.total_steps=300000 seed=0..2
         eval: python -m rmpl.eval experiment=rpl_single eval.scenes=test eval.trials=100 run=DIR
         files: runs/rpl_single/algo.lr=0.0003,algo.n_step=3,obs=state,recipe=paper,seed=*,trainer.total_steps=300000/eval_rpl_single,eval.scenes=test,eval.trials=100.json
       - id: alpha
@@ -170,8 +172,10 @@ tables:
     parts: {by: num_obstacles, values: [1, 2, 3]}
     text: >-
       Under the protocol only the floors are measured so far: the RMPflow baseline alone fails on almost
-      every test scene with two or three obstacles, the oracle succeeds on almost all. The learned
-      rows, and the paper's configuration from the reward alone at 1M steps, wait for their runs.
+      every test scene with two or three obstacles, the oracle succeeds on almost all. The paper's
+      method with images is not run here: by the protocol it runs on B only if it learns A, and it
+      solved no test scene of A. The recommended rows, and the paper's configuration from the
+      reward alone at 1M steps, wait for their runs.
     rows:
       - id: paper
         label: paper
@@ -182,6 +186,7 @@ tables:
       - id: recipe_paper
         label: "`recipe=paper`"
         train: python -m rmpl.train experiment=rpl_multi recipe=paper seed=0..2
+        not_run: "the paper's method did not learn A (0% on its three RPL seeds, table A; docs/protocol.md); from the reward alone: docs/method.md"
         eval: python -m rmpl.eval experiment=generalize_counts eval.scenes=test eval.trials=100
         files: runs/rpl_multi/recipe=paper,seed=*/eval_generalize_counts,eval.scenes=test,eval.trials=100.json
       - id: recommended
@@ -222,7 +227,8 @@ tables:
       cylinder included. With the obstacles' true state, the recommended recipe trained on cuboids
       and spheres does as well as the oracle on both, on each of its three seeds, the unseen cylinder
       included: with privileged state the shape does not have to be learned. Whether the image
-      perception generalises to the cylinder is what the image rows will say; they wait for their runs.
+      perception generalises to the cylinder is what the recommended image rows will say; they wait
+      for their runs. The paper's method with images is not run on C, as on B: it did not learn A.
     rows:
       - id: paper
         label: paper
@@ -230,6 +236,7 @@ tables:
       - id: recipe_paper
         label: "`recipe=paper`"
         train: python -m rmpl.train experiment=rpl_seen_shapes recipe=paper seed=0..2
+        not_run: "the paper's method did not learn A (0% on its three RPL seeds, table A; docs/protocol.md); from the reward alone: docs/method.md"
         eval: [python -m rmpl.eval experiment=rpl_seen_shapes eval.scenes=test eval.trials=100, python -m rmpl.eval experiment=generalize_unseen eval.scenes=test eval.trials=100]
         files:
           seen shapes: runs/rpl_seen_shapes/recipe=paper,seed=*/eval_rpl_seen_shapes,eval.scenes=test,eval.trials=100.json

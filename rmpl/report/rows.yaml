@@ -31,8 +31,8 @@ tables:
       what perception costs here. On the same perception with no learning (the set CNN every seed
       deploys), the classical collision leaf does better: 95% on the same scenes, so on A the
       learned residual does not beat the classical floor. Without the RMPflow baseline (VL, the
-      same recipe and perception) the first three seeds solve 21, 20 and 28% and stop near the goal
-      on another 19, 8 and 12% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
+      same recipe and perception) the first four seeds solve 21, 20, 28 and 14% and stop near the
+      goal on another 19, 8, 12 and 16% (the paper's VL: 39 +- 27%, close to their success + near goal): most of
       their failures time out short of the goal rather than collide, so building the residual on
       RMPflow (RPL) is worth most of A's success here. The paper's method as written
       (`recipe=paper`, RPL on the unsupervised VAE's latent) solves no test scene on any of its
@@ -41,10 +41,9 @@ tables:
       horizon, most far from the goal (median 0.62, 0.80 and 0.67 m), and 26, 30 and 49% collide
       (the hand and forearm, links 4-7), the retreat the reward-alone study below diagnoses. Its
       VL (`recipe=paper` without the baseline) solves none either on its first seed: 78% time out
-      (median 0.73 m from the goal) and 22% collide. VL's last two seeds, of both methods, wait for
-      their runs (the commands below).
-      The pretraining each image row reads is on its compute line; the recommended method's set
-      CNN was fitted before its clock was recorded. The prior rows are
+      (median 0.73 m from the goal) and 22% collide. VL's last seeds (the paper's method's 1 and 2, the
+      recommended method's 4) wait for their runs (the commands below).
+      The pretraining each image row reads is on its compute line. The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
     rows:

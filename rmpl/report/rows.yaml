@@ -40,9 +40,9 @@ tables:
       stays at three seeds and B and C do not run it: 74, 70 and 51% of the trials end at the
       horizon, most far from the goal (median 0.62, 0.80 and 0.67 m), and 26, 30 and 49% collide
       (the hand and forearm, links 4-7), the retreat the reward-alone study below diagnoses. Its
-      VL (`recipe=paper` without the baseline) solves none either on its first seed: 78% time out
-      (median 0.73 m from the goal) and 22% collide. VL's last seeds (the paper's method's 1 and 2, the
-      recommended method's 4) wait for their runs (the commands below).
+      VL (`recipe=paper` without the baseline) solves none either, on any of its three seeds: 78,
+      51 and 82% time out (median 0.72, 0.58 and 0.66 m from the goal) and 22, 49 and 18% collide.
+      The recommended VL's seed 4 waits for its run (the commands below).
       The pretraining each image row reads is on its compute line. The prior rows are
       the research log's, on other scenes, and say what to expect, not what was measured here. The
       paper's method from the reward alone is in its own table below.
